@@ -1,0 +1,257 @@
+"""assemble(case) -> Model: modes, inertia and aerodynamic integrals, packed as arrays.
+
+This is the costly step, done once per case. Everything the right-hand side needs is packed
+into :class:`ModelArrays`, a NamedTuple of NumPy arrays and floats that the compiled
+dynamics read directly (no Python objects or look-ups in the hot path).
+
+Integrals (paper Eqs. 10-13 and Table 3), for section j with distance ``x`` from the joint,
+mass ``dm = m(x) dx`` and lift slope ``L(x) = L_alpha(x)``:
+
+=================  ==========================================  =========================
+field              definition                                  paper symbol
+=================  ==========================================  =========================
+``mass``           int dm                                      m_j
+``first_moment``   int x dm                                    G_j
+``second_moment``  int x^2 dm                                  I_oj
+``modal_inertia``  int phi_i dm                                I_ji
+``modal_moment``   int x phi_i dm                              I_jai
+``modal_mass``     int phi_i phi_k dm                          M_ji (diagonal)
+``modal_stiff``    int EI phi_i'' phi_k'' dx                   M_ji Omega_ji^2
+``lift``           int L dx                                    L_aj
+``lift_moment``    int x L dx                                  M_aj
+``lift_inertia``   int x^2 L dx                                J_aj
+``lift_phi``       int L phi_i dx                              P_i^j
+``lift_x_phi``     int x L phi_i dx                            Q_i^j
+``lift_slope``     int L phi_i' dx                             R_i^j
+``lift_x_slope``   int x L phi_i' dx                           S_i^j
+``lift_phi_phi``   int L phi_i phi_k dx                        t_ik^j
+``lift_phi_slope`` int L phi_i phi_k' dx                       u_ik^j
+=================  ==========================================  =========================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from slenderflight.atmosphere import density_table
+from slenderflight.case import Case, Section
+from slenderflight.modes import SectionModes, section_modes
+from slenderflight.state import StateLayout
+
+#: Side of each section relative to the joint: aft section at -x, forward section at +x.
+SECTION_SIDE = (-1.0, 1.0)
+#: Section whose free end carries the thrust (the tail of the aft section).
+THRUST_SECTION = 0
+
+_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
+
+
+class ModelArrays(NamedTuple):
+    """Flat numeric description of a vehicle, read by the compiled dynamics.
+
+    Per-section arrays have a leading axis of length 2 (aft, forward); modal arrays are padded
+    to ``n_max`` modes, of which the first ``n_modes[j]`` are used.
+    """
+
+    n_modes: np.ndarray  # (2,) int64
+    side: np.ndarray  # (2,) -1 aft, +1 forward
+    length: np.ndarray
+    mass: np.ndarray
+    first_moment: np.ndarray
+    second_moment: np.ndarray
+    modal_inertia: np.ndarray  # (2, n_max)
+    modal_moment: np.ndarray
+    modal_mass: np.ndarray  # (2, n_max, n_max)
+    modal_stiff: np.ndarray
+    modal_damp: np.ndarray
+    tip_phi: np.ndarray  # (2, n_max)
+    tip_slope: np.ndarray
+    lift: np.ndarray  # (2,)
+    lift_moment: np.ndarray
+    lift_inertia: np.ndarray
+    lift_phi: np.ndarray  # (2, n_max)
+    lift_x_phi: np.ndarray
+    lift_slope: np.ndarray
+    lift_x_slope: np.ndarray
+    lift_phi_phi: np.ndarray  # (2, n_max, n_max)
+    lift_phi_slope: np.ndarray
+    gravity: float
+    reference_area: float
+    drag_coefficient: float
+    aero_on: float
+    joint_stiffness: float
+    joint_half_width: float
+    joint_offset: float
+    joint_damping: float
+    thrust_force: float
+    misalignment_amplitude: float
+    misalignment_frequency: float
+    atmosphere_altitude: np.ndarray
+    atmosphere_density: np.ndarray
+    atmosphere_scale_height: float
+
+
+@dataclass(frozen=True)
+class Model:
+    """An assembled vehicle: the validated case, its modes, layout and numeric arrays."""
+
+    case: Case
+    modes: tuple[SectionModes, SectionModes]
+    layout: StateLayout
+    arrays: ModelArrays
+
+    @property
+    def burn_time(self) -> float:
+        """Thrust duration [s] (0 when there is no thrust)."""
+        return self.case.thrust.burn_time if self.case.thrust.force > 0 else 0.0
+
+
+def quadrature_grid(section: Section) -> tuple[np.ndarray, np.ndarray]:
+    """Composite 8-point Gauss-Legendre nodes and weights on [0, length].
+
+    Intervals break at every table station so that the piecewise-linear tables are smooth
+    inside each interval, and at 48 equal subdivisions (plus the finite-element nodes).
+    """
+    breaks = [np.linspace(0.0, section.length, 49)]
+    breaks.append(np.linspace(0.0, section.length, section.n_elements + 1))
+    for dist in (section.mass_per_length, section.bending_stiffness, section.lift_slope):
+        if hasattr(dist, "x"):
+            breaks.append(np.asarray(dist.x))
+    edges = np.unique(np.clip(np.concatenate(breaks), 0.0, section.length))
+    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * section.length])]
+    a, b = edges[:-1, None], edges[1:, None]
+    x = 0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X
+    w = 0.5 * (b - a) * _GAUSS_W
+    return x.ravel(), w.ravel()
+
+
+@dataclass(frozen=True)
+class SectionIntegrals:
+    """The integrals of one section (see the module docstring for definitions)."""
+
+    mass: float
+    first_moment: float
+    second_moment: float
+    modal_inertia: np.ndarray
+    modal_moment: np.ndarray
+    modal_mass: np.ndarray
+    modal_stiff: np.ndarray
+    lift: float
+    lift_moment: float
+    lift_inertia: float
+    lift_phi: np.ndarray
+    lift_x_phi: np.ndarray
+    lift_slope: np.ndarray
+    lift_x_slope: np.ndarray
+    lift_phi_phi: np.ndarray
+    lift_phi_slope: np.ndarray
+
+
+def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals:
+    """Inertia, stiffness and aerodynamic integrals of one section by quadrature."""
+    x, w = quadrature_grid(section)
+    dm = section.mass_at(x) * w
+    dl = section.lift_slope.evaluate(x) * w
+    phi, dphi, ddphi = modes.shape(x), modes.slope(x), modes.curvature(x)
+    ei = section.stiffness_at(x) * w
+    return SectionIntegrals(
+        mass=float(dm.sum()),
+        first_moment=float(x @ dm),
+        second_moment=float(x**2 @ dm),
+        modal_inertia=phi @ dm,
+        modal_moment=phi @ (x * dm),
+        modal_mass=(phi * dm) @ phi.T,
+        modal_stiff=(ddphi * ei) @ ddphi.T,
+        lift=float(dl.sum()),
+        lift_moment=float(x @ dl),
+        lift_inertia=float(x**2 @ dl),
+        lift_phi=phi @ dl,
+        lift_x_phi=phi @ (x * dl),
+        lift_slope=dphi @ dl,
+        lift_x_slope=dphi @ (x * dl),
+        lift_phi_phi=(phi * dl) @ phi.T,
+        lift_phi_slope=(phi * dl) @ dphi.T,
+    )
+
+
+def assemble(case: Case) -> Model:
+    """Assemble the numeric model of ``case``: modes, integrals, joint, loads, atmosphere."""
+    modes = tuple(section_modes(s) for s in case.sections)
+    layout = StateLayout(tuple(s.n_modes for s in case.sections))
+    ints = [section_integrals(s, m) for s, m in zip(case.sections, modes, strict=True)]
+    n_max = max(1, *layout.n_modes)
+
+    def vec(get) -> np.ndarray:
+        out = np.zeros((2, n_max))
+        for j, item in enumerate(ints):
+            v = np.asarray(get(item, j), float)
+            out[j, : v.size] = v
+        return out
+
+    def mat(get) -> np.ndarray:
+        out = np.zeros((2, n_max, n_max))
+        for j, item in enumerate(ints):
+            v = np.asarray(get(item, j), float)
+            out[j, : v.shape[0], : v.shape[1]] = v
+        return out
+
+    def scalars(name: str) -> np.ndarray:
+        return np.array([getattr(item, name) for item in ints])
+
+    def tip(j: int, derivative: int) -> np.ndarray:
+        m = modes[j]
+        if m.n_modes == 0:
+            return np.zeros(0)
+        evaluate = m.shape if derivative == 0 else m.slope
+        return evaluate(np.array([m.length]))[:, 0]
+
+    def damping(item: SectionIntegrals, j: int) -> np.ndarray:
+        zeta = case.sections[j].modal_damping_ratio
+        diag = np.diag(item.modal_mass)
+        return np.diag(2.0 * zeta * modes[j].frequencies * diag)
+
+    altitude, density, scale_height = density_table(case.aerodynamics)
+    aero = case.aerodynamics
+    thrust = case.thrust
+    arrays = ModelArrays(
+        n_modes=np.array(layout.n_modes, dtype=np.int64),
+        side=np.array(SECTION_SIDE),
+        length=np.array([s.length for s in case.sections]),
+        mass=scalars("mass"),
+        first_moment=scalars("first_moment"),
+        second_moment=scalars("second_moment"),
+        modal_inertia=vec(lambda i, j: i.modal_inertia),
+        modal_moment=vec(lambda i, j: i.modal_moment),
+        modal_mass=mat(lambda i, j: i.modal_mass),
+        modal_stiff=mat(lambda i, j: i.modal_stiff),
+        modal_damp=mat(damping),
+        tip_phi=vec(lambda i, j: tip(j, 0)),
+        tip_slope=vec(lambda i, j: tip(j, 1)),
+        lift=scalars("lift"),
+        lift_moment=scalars("lift_moment"),
+        lift_inertia=scalars("lift_inertia"),
+        lift_phi=vec(lambda i, j: i.lift_phi),
+        lift_x_phi=vec(lambda i, j: i.lift_x_phi),
+        lift_slope=vec(lambda i, j: i.lift_slope),
+        lift_x_slope=vec(lambda i, j: i.lift_x_slope),
+        lift_phi_phi=mat(lambda i, j: i.lift_phi_phi),
+        lift_phi_slope=mat(lambda i, j: i.lift_phi_slope),
+        gravity=float(case.gravity),
+        reference_area=float(aero.reference_area),
+        drag_coefficient=float(aero.drag_coefficient),
+        aero_on=1.0 if aero.enabled else 0.0,
+        joint_stiffness=float(case.joint.stiffness),
+        joint_half_width=case.joint.half_width_rad,
+        joint_offset=case.joint.offset_rad,
+        joint_damping=float(case.joint.damping),
+        thrust_force=float(thrust.force),
+        misalignment_amplitude=float(np.radians(thrust.misalignment_amplitude_deg)),
+        misalignment_frequency=float(thrust.misalignment_frequency),
+        atmosphere_altitude=altitude,
+        atmosphere_density=density,
+        atmosphere_scale_height=scale_height,
+    )
+    return Model(case=case, modes=modes, layout=layout, arrays=arrays)

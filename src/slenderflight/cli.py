@@ -1,0 +1,166 @@
+"""Command line: ``slenderflight run | modes | example`` (presentation only, no physics)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from slenderflight.assembly import assemble
+from slenderflight.io import CaseError, load_case, write_case
+from slenderflight.paper_case import paper_case
+
+_UNITS = {
+    "range_m": "m",
+    "max_height_m": "m",
+    "flight_time_s": "s",
+    "final_pitch_deg": "deg",
+    "final_pitch_forward_deg": "deg",
+    "final_joint_angle_deg": "deg",
+    "impact_speed_m_s": "m/s",
+    "wall_time_s": "s",
+}
+
+
+class _Progress:
+    """A one-line progress indicator on stderr, shown once a run passes one second."""
+
+    def __init__(self, t_max: float, stream=sys.stderr, delay: float = 1.0) -> None:
+        self.t_max = t_max
+        self.stream = stream
+        self.start = time.perf_counter()
+        self.delay = delay
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, t: float) -> None:
+        now = time.perf_counter() - self.start
+        if now < self.delay or now - self.last < 0.2:
+            return
+        self.last = now
+        self.shown = True
+        self.stream.write(
+            f"\r  flying: t = {t:8.2f} s (max {self.t_max:g} s), {now:6.1f} s elapsed"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def format_summary(summary: dict) -> str:
+    """The summary as an aligned two-column table."""
+    width = max(len(k) for k in summary)
+    lines = []
+    for key, value in summary.items():
+        shown = f"{value:.6g}" if isinstance(value, float) else str(value)
+        unit = _UNITS.get(key, "")
+        lines.append(f"{key:<{width}}  {shown} {unit}".rstrip())
+    return "\n".join(lines)
+
+
+def _load(args) -> object:
+    if getattr(args, "example", False):
+        return paper_case()
+    if args.case is None:
+        raise CaseError("give a case file (or --example for the built-in paper case)")
+    return load_case(args.case)
+
+
+def cmd_run(args) -> int:
+    """Fly a case, print the summary, write NetCDF, JSON and plots."""
+    from slenderflight.plots import plot_flight
+    from slenderflight.simulation import simulate
+
+    case = _load(args)
+    model = assemble(case)
+    progress = None if args.json else _Progress(case.solver.max_time)
+    traj = simulate(model, progress=progress)
+    if progress is not None:
+        progress.close()
+    out = Path(args.output)
+    files = traj.write(out)
+    figures = [] if args.no_plots else plot_flight(traj, out)
+    summary = traj.summary()
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(format_summary(summary))
+        print(
+            f"\nwrote {files['netcdf']}, {files['summary']}"
+            + (f" and {len(figures)} plots" if figures else "")
+        )
+    return 0 if traj.status.ok else 3
+
+
+def cmd_modes(args) -> int:
+    """Print each section's cantilever frequencies and plot the mode shapes."""
+    from slenderflight.plots import plot_mode_shapes
+
+    case = _load(args)
+    model = assemble(case)
+    for j, (section, modes) in enumerate(zip(case.sections, model.modes, strict=True)):
+        kind = "closed form" if section.is_uniform else f"finite elements ({section.n_elements})"
+        print(f"section {j + 1} ({section.name or ('aft' if j == 0 else 'forward')}), {kind}:")
+        if modes.n_modes == 0:
+            print("  rigid (no modes)")
+        for i, omega in enumerate(modes.frequencies):
+            print(
+                f"  mode {i + 1}: {omega:12.4f} rad/s  {omega / (2 * 3.141592653589793):10.4f} Hz"
+            )
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    path = plot_mode_shapes(model, out / "mode_shapes.png")
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_example(args) -> int:
+    """Write the built-in paper case as a TOML case file."""
+    path = write_case(paper_case(args.modes), args.output)
+    print(f"wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``slenderflight`` command."""
+    parser = argparse.ArgumentParser(prog="slenderflight", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    run = sub.add_parser("run", help="fly a case until ground impact")
+    run.add_argument("case", nargs="?", help="case file (TOML)")
+    run.add_argument("--example", action="store_true", help="fly the built-in paper case")
+    run.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    run.add_argument("--json", action="store_true", help="print the summary as JSON")
+    run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.set_defaults(func=cmd_run)
+
+    modes = sub.add_parser("modes", help="section frequencies and mode shapes")
+    modes.add_argument("case", nargs="?", help="case file (TOML)")
+    modes.add_argument("--example", action="store_true", help="use the built-in paper case")
+    modes.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    modes.set_defaults(func=cmd_modes)
+
+    example = sub.add_parser("example", help="write the paper's test case as a case file")
+    example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")
+    example.add_argument("--modes", type=int, default=2, help="bending modes per section")
+    example.set_defaults(func=cmd_example)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``slenderflight`` command."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except CaseError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

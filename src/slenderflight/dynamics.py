@@ -1,0 +1,203 @@
+"""Equations of motion ``M(q) q_ddot = f(t, q, q_dot)`` and derived outputs.
+
+Pure functions of ``(t, y, thrust_on, arrays)``, compiled with Numba. The derivation
+is in ``docs/model.md``; the equation numbers below refer to it.
+
+Kinematics: a material point at distance ``x`` from the joint on section j sits at
+``r = R + s_j x e_j + u_j(x) n_j`` with ``e_j = (cos theta_j, sin theta_j)``,
+``n_j = (-sin theta_j, cos theta_j)``, ``s_j = -1`` for the aft section and ``+1`` for the
+forward one, and ``u_j = sum_i phi_ji(x) eta_ji``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slenderflight.atmosphere import density_at
+from slenderflight.joint import joint_energy, joint_moment
+
+
+@njit(cache=True)
+def mass_matrix_and_forces(t, y, thrust_on, p):
+    """Mass matrix ``M(q)`` and generalised force ``f = Q - h(q, q_dot) - dV/dq``.
+
+    Parameters
+    ----------
+    t : float
+        Time [s] (enters only through the thrust misalignment).
+    y : ndarray
+        State ``(q, q_dot)`` laid out as in :mod:`slenderflight.state`.
+    thrust_on : float
+        1.0 during the burn, 0.0 after.
+    p : ModelArrays
+        Assembled model.
+    """
+    n0 = p.n_modes[0]
+    nd = 4 + n0 + p.n_modes[1]
+    q = y[:nd]
+    qd = y[nd:]
+    mass = np.zeros((nd, nd))
+    f = np.zeros(nd)
+    vx = qd[0]
+    vy = qd[1]
+    g = p.gravity
+    rho = p.aero_on * density_at(
+        q[1], p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
+    )
+    qs = 0.5 * rho * p.reference_area
+    m_total = p.mass[0] + p.mass[1]
+    mass[0, 0] = m_total
+    mass[1, 1] = m_total
+    f[1] -= g * m_total
+    off = 4
+    for j in range(2):
+        n = p.n_modes[j]
+        sg = p.side[j]
+        k = 2 + j
+        th = q[k]
+        thd = qd[k]
+        c = math.cos(th)
+        s = math.sin(th)
+        gm = p.first_moment[j]
+        # modal sums
+        ie = 0.0  # int u dm
+        ied = 0.0  # int u_dot dm
+        e_m_e = 0.0  # eta' M eta
+        e_m_ed = 0.0  # eta' M eta_dot
+        r_eta = 0.0
+        s_eta = 0.0
+        p_etad = 0.0
+        q_etad = 0.0
+        for i in range(n):
+            ei = q[off + i]
+            edi = qd[off + i]
+            ie += p.modal_inertia[j, i] * ei
+            ied += p.modal_inertia[j, i] * edi
+            r_eta += p.lift_slope[j, i] * ei
+            s_eta += p.lift_x_slope[j, i] * ei
+            p_etad += p.lift_phi[j, i] * edi
+            q_etad += p.lift_x_phi[j, i] * edi
+            for m in range(n):
+                e_m_e += ei * p.modal_mass[j, i, m] * q[off + m]
+                e_m_ed += ei * p.modal_mass[j, i, m] * qd[off + m]
+        # mass matrix (Eq. M1)
+        mass[0, k] = -sg * gm * s - ie * c
+        mass[1, k] = sg * gm * c - ie * s
+        mass[k, 0] = mass[0, k]
+        mass[k, 1] = mass[1, k]
+        mass[k, k] = p.second_moment[j] + e_m_e
+        for i in range(n):
+            a = off + i
+            mass[0, a] = -s * p.modal_inertia[j, i]
+            mass[1, a] = c * p.modal_inertia[j, i]
+            mass[k, a] = sg * p.modal_moment[j, i]
+            mass[a, 0] = mass[0, a]
+            mass[a, 1] = mass[1, a]
+            mass[a, k] = mass[k, a]
+            for m in range(n):
+                mass[a, off + m] = p.modal_mass[j, i, m]
+        # centripetal and Coriolis terms, moved to the right (Eq. H)
+        f[0] += thd * thd * (sg * gm * c - ie * s) + 2.0 * thd * ied * c
+        f[1] += thd * thd * (sg * gm * s + ie * c) + 2.0 * thd * ied * s
+        f[k] -= 2.0 * thd * e_m_ed
+        # gravity (Eq. G)
+        f[k] -= g * (sg * gm * c - ie * s)
+        # aerodynamics, quasi-steady strips (Eq. A)
+        u_ax = vx * c + vy * s
+        v_n = -vx * s + vy * c
+        uu = u_ax * u_ax
+        normal = qs * (
+            uu * sg * r_eta - u_ax * (v_n * p.lift[j] + sg * thd * p.lift_moment[j] + p_etad)
+        )
+        moment = qs * (
+            uu * sg * s_eta
+            - u_ax * (v_n * p.lift_moment[j] + sg * thd * p.lift_inertia[j] + q_etad)
+        )
+        f[0] -= normal * s
+        f[1] += normal * c
+        f[k] += sg * moment
+        for i in range(n):
+            a = off + i
+            m_eta = 0.0
+            u_eta = 0.0
+            t_etad = 0.0
+            k_eta = 0.0
+            for m in range(n):
+                m_eta += p.modal_mass[j, i, m] * q[off + m]
+                u_eta += p.lift_phi_slope[j, i, m] * q[off + m]
+                t_etad += p.lift_phi_phi[j, i, m] * qd[off + m]
+                k_eta += p.modal_stiff[j, i, m] * q[off + m] + p.modal_damp[j, i, m] * qd[off + m]
+            f[a] += thd * thd * m_eta - k_eta - g * c * p.modal_inertia[j, i]
+            f[a] += qs * (
+                uu * sg * u_eta
+                - u_ax * (v_n * p.lift_phi[j, i] + sg * thd * p.lift_x_phi[j, i] + t_etad)
+            )
+        off += n
+    # zero-lift drag at the joint, against the joint velocity
+    if p.drag_coefficient > 0.0:
+        speed = math.sqrt(vx * vx + vy * vy)
+        f[0] -= qs * p.drag_coefficient * speed * vx
+        f[1] -= qs * p.drag_coefficient * speed * vy
+    # joint spring and damper (acts +M on theta1, -M on theta2)
+    delta = q[3] - q[2] - p.joint_offset
+    m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness)
+    m_joint += p.joint_damping * (qd[3] - qd[2])
+    f[2] += m_joint
+    f[3] -= m_joint
+    # follower thrust at the tail of the aft section (Eq. T)
+    if thrust_on > 0.0:
+        sg = p.side[0]
+        u_tip = 0.0
+        slope_tip = 0.0
+        for i in range(n0):
+            u_tip += p.tip_phi[0, i] * q[4 + i]
+            slope_tip += p.tip_slope[0, i] * q[4 + i]
+        rel = sg * slope_tip + p.misalignment_amplitude * math.sin(p.misalignment_frequency * t)
+        th3 = q[2] + rel
+        force = p.thrust_force
+        f[0] += force * math.cos(th3)
+        f[1] += force * math.sin(th3)
+        f[2] += sg * p.length[0] * force * math.sin(rel) - u_tip * force * math.cos(rel)
+        for i in range(n0):
+            f[4 + i] += p.tip_phi[0, i] * force * math.sin(rel)
+    return mass, f
+
+
+@njit(cache=True)
+def rhs(t, y, thrust_on, p):
+    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)``."""
+    mass, f = mass_matrix_and_forces(t, y, thrust_on, p)
+    nd = f.size
+    out = np.empty_like(y)
+    out[:nd] = y[nd:]
+    out[nd:] = np.linalg.solve(mass, f)
+    return out
+
+
+@njit(cache=True)
+def mechanical_energy(y, p):
+    """Kinetic + elastic + joint + gravitational energy [J] (the conserved quantity
+    when aerodynamics, thrust and damping are off)."""
+    mass, _ = mass_matrix_and_forces(0.0, y, 0.0, p)
+    nd = mass.shape[0]
+    qd = y[nd:]
+    energy = 0.5 * qd @ (mass @ qd)
+    g = p.gravity
+    energy += g * (p.mass[0] + p.mass[1]) * y[1]
+    off = 4
+    for j in range(2):
+        n = p.n_modes[j]
+        th = y[2 + j]
+        ie = 0.0
+        for i in range(n):
+            ie += p.modal_inertia[j, i] * y[off + i]
+            for m in range(n):
+                energy += 0.5 * y[off + i] * p.modal_stiff[j, i, m] * y[off + m]
+        energy += g * (p.side[j] * p.first_moment[j] * math.sin(th) + ie * math.cos(th))
+        off += n
+    delta = y[3] - y[2] - p.joint_offset
+    energy += joint_energy(delta, p.joint_half_width, p.joint_stiffness)
+    return energy

@@ -1,0 +1,77 @@
+"""The joint law: a rotational spring with a symmetric freeplay dead band (paper Fig. 4).
+
+With ``delta = theta2 - theta1 - offset`` and half-width ``h`` the law is piecewise linear::
+
+    lower contact (-1):  M = K (delta + h)      for delta < -h
+    slack          (0):  M = 0                  for |delta| <= h
+    upper contact (+1):  M = K (delta - h)      for delta > h
+
+``M`` is the elastic moment of the spring: it acts as ``+M`` on the aft section's pitch
+equation and ``-M`` on the forward one. ``h = 0`` is a linear spring. The moment is
+continuous and its slope jumps at ``delta = +-h``; the integrator ends a segment at each of
+those kinks (an event) and restarts there, so that every step sees one linear law.
+This module is the one place that knows the law; swapping it changes nothing else.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+LOWER, SLACK, UPPER = -1, 0, 1
+
+#: Tolerance [rad] within which a joint angle counts as lying on a region boundary.
+BOUNDARY_TOL = 1e-12
+
+
+@njit(cache=True)
+def joint_moment(delta, half_width, stiffness):
+    """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad]."""
+    if delta > half_width:
+        return stiffness * (delta - half_width)
+    if delta < -half_width:
+        return stiffness * (delta + half_width)
+    return 0.0
+
+
+@njit(cache=True)
+def joint_energy(delta, half_width, stiffness):
+    """Strain energy of the spring [J]."""
+    m = joint_moment(delta, half_width, stiffness)
+    return 0.5 * m * m / stiffness
+
+
+def region_of(delta: float, delta_rate: float, half_width: float) -> int:
+    """Contact region of a state; on a boundary the rate says which side it is entering.
+
+    A linear spring (``half_width == 0``) is reported as region 0 throughout.
+    """
+    if half_width == 0.0:
+        return SLACK
+    for level, region in ((half_width, UPPER), (-half_width, LOWER)):
+        if abs(delta - level) <= BOUNDARY_TOL:
+            inward = -1.0 if region == UPPER else 1.0
+            return SLACK if delta_rate * inward > 0.0 else region
+    if delta > half_width:
+        return UPPER
+    if delta < -half_width:
+        return LOWER
+    return SLACK
+
+
+def boundaries(region: int, half_width: float) -> list[tuple[float, int, int]]:
+    """Region boundaries to watch: ``(delta_at_boundary, crossing_direction, next_region)``.
+
+    ``crossing_direction`` is +1 when ``delta`` increases through the boundary.
+    """
+    if half_width == 0.0:
+        return []
+    if region == SLACK:
+        return [(half_width, 1, UPPER), (-half_width, -1, LOWER)]
+    if region == UPPER:
+        return [(half_width, -1, SLACK)]
+    return [(-half_width, 1, SLACK)]
+
+
+def region_name(region: int) -> str:
+    """Readable name of a region."""
+    return {LOWER: "lower", SLACK: "slack", UPPER: "upper"}[int(region)]

@@ -1,0 +1,113 @@
+"""Figures of a flight and of the section modes (presentation only, no physics)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from slenderflight.assembly import Model  # noqa: E402
+from slenderflight.results import Trajectory  # noqa: E402
+
+
+def _save(fig, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_trajectory(traj: Trajectory, path: Path) -> Path:
+    """Altitude versus downrange distance of the joint."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(traj.y[:, 0] / 1e3, traj.y[:, 1] / 1e3)
+    ax.set_xlabel("downrange X [km]")
+    ax.set_ylabel("altitude Y [km]")
+    ax.set_title(f"{traj.model.case.name}: trajectory ({traj.status.name.lower()})")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_joint_angle(traj: Trajectory, path: Path) -> Path:
+    """Joint angle theta2 - theta1 versus time, with the dead-band limits."""
+    d = traj.derived()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(traj.t, np.degrees(d["joint_angle"]), lw=0.8)
+    _dead_band(ax, traj.model, horizontal=True)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("joint angle theta2 - theta1 [deg]")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_phase_portrait(traj: Trajectory, path: Path) -> Path:
+    """Joint angle versus joint rate (the paper's Fig. 6)."""
+    d = traj.derived()
+    fig, ax = plt.subplots(figsize=(6, 5))
+    ax.plot(np.degrees(d["joint_angle"]), np.degrees(d["joint_rate"]), lw=0.5)
+    _dead_band(ax, traj.model, horizontal=False)
+    ax.set_xlabel("joint angle [deg]")
+    ax.set_ylabel("joint rate [deg/s]")
+    ax.set_title("joint phase portrait")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, path)
+
+
+def plot_modal_coordinates(traj: Trajectory, path: Path) -> Path:
+    """Modal coordinates (tip deflection per mode) versus time."""
+    lay = traj.model.layout
+    names = lay.coordinate_names()
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    for j, ax in enumerate(axes):
+        sl = lay.eta(j)
+        for i in range(sl.start, sl.stop):
+            ax.plot(traj.t, traj.y[:, i] * 1e3, lw=0.6, label=names[i])
+        if sl.stop == sl.start:
+            ax.text(0.5, 0.5, "rigid section (no modes)", ha="center", transform=ax.transAxes)
+        else:
+            ax.legend(loc="upper right", fontsize=8)
+        ax.set_ylabel(f"section {j + 1} eta [mm]")
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    return _save(fig, path)
+
+
+def plot_flight(traj: Trajectory, directory: str | Path) -> list[Path]:
+    """All flight figures into ``directory``."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    return [
+        plot_trajectory(traj, directory / "trajectory.png"),
+        plot_joint_angle(traj, directory / "joint_angle.png"),
+        plot_phase_portrait(traj, directory / "joint_phase.png"),
+        plot_modal_coordinates(traj, directory / "modal_coordinates.png"),
+    ]
+
+
+def plot_mode_shapes(model: Model, path: str | Path) -> Path:
+    """Cantilever mode shapes of both sections, drawn along the vehicle (joint at 0)."""
+    fig, ax = plt.subplots(figsize=(8, 4))
+    sides = (-1.0, 1.0)
+    for j, modes in enumerate(model.modes):
+        x = np.linspace(0.0, modes.length, 200)
+        for i, (phi, omega) in enumerate(zip(modes.shape(x), modes.frequencies, strict=True)):
+            ax.plot(sides[j] * x, phi, label=f"section {j + 1} mode {i + 1}: {omega:.1f} rad/s")
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("position from the joint [m] (aft < 0 < forward)")
+    ax.set_ylabel("phi (unit tip deflection)")
+    ax.legend(fontsize=7)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, Path(path))
+
+
+def _dead_band(ax, model: Model, horizontal: bool) -> None:
+    joint = model.case.joint
+    if joint.freeplay_total_deg == 0.0:
+        return
+    for sign in (-1.0, 1.0):
+        level = joint.offset_deg + sign * joint.freeplay_total_deg / 2.0
+        (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")

@@ -1,0 +1,270 @@
+"""simulate(model) -> Trajectory: time integration until ground impact.
+
+The flight is integrated as a sequence of smooth segments. A segment ends at
+
+* a joint dead-band boundary ``delta = +-h`` (located as an event; the integration restarts
+  there with the joint law of the next region, so the piecewise-linear law is integrated
+  exactly rather than smoothed),
+* burn-out (a fixed time: the segment ends there and the thrust is switched off),
+* ground impact (altitude of the joint back to zero, moving down),
+* a validity limit (joint angle, angle of attack or tip deflection beyond the solver limits),
+* the maximum time.
+
+Samples are taken at the requested rate from the integrator's dense output and at every event;
+the apogee (vertical speed of the joint crossing zero downwards) is located as a non-terminal
+event, so the maximum height is exact rather than the largest sample.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from slenderflight.assembly import Model
+from slenderflight.dynamics import rhs
+from slenderflight.joint import boundaries, region_name, region_of
+from slenderflight.results import Event, Status, Trajectory
+
+
+def initial_state(model: Model) -> np.ndarray:
+    """The state vector at t = 0 from the case's initial conditions."""
+    init = model.case.initial
+    lay = model.layout
+    y = np.zeros(lay.n_state)
+    gamma = math.radians(init.launch_angle_deg)
+    y[lay.Y] = init.altitude
+    y[2] = init.pitch_rad
+    y[3] = init.pitch_rad + math.radians(init.joint_angle_deg)
+    y[lay.rate(lay.X)] = init.speed * math.cos(gamma)
+    y[lay.rate(lay.Y)] = init.speed * math.sin(gamma)
+    y[lay.rate(2)] = init.pitch_rate
+    y[lay.rate(3)] = init.pitch_rate
+    for field, offset in (("modal_displacement", 0), ("modal_velocity", lay.n_dof)):
+        values = getattr(init, field)
+        if values is None:
+            continue
+        for j in range(2):
+            sl = lay.eta(j)
+            y[sl.start + offset : sl.stop + offset] = values[j]
+    return y
+
+
+@dataclass(frozen=True)
+class _Limits:
+    """Validity limits of the model, from the solver options."""
+
+    joint: float
+    alpha: float
+    tip_ratio: float
+
+    def margin(self, y: np.ndarray, model: Model) -> tuple[float, str]:
+        """``1 - worst ratio`` (negative outside) and the name of the worst quantity."""
+        p = model.arrays
+        lay = model.layout
+        nd = lay.n_dof
+        worst, name = abs(y[3] - y[2]) / self.joint, "joint angle"
+        vx, vy = y[nd], y[nd + 1]
+        for j in range(2):
+            th = y[2 + j]
+            u_ax = vx * math.cos(th) + vy * math.sin(th)
+            v_n = -vx * math.sin(th) + vy * math.cos(th)
+            if u_ax * u_ax + v_n * v_n > 1.0:
+                ratio = abs(math.atan2(-v_n, u_ax)) / self.alpha
+                if ratio > worst:
+                    worst, name = ratio, f"angle of attack of section {j + 1}"
+            eta = y[lay.eta(j)]
+            tip = abs(float(eta @ p.tip_phi[j, : eta.size])) / (self.tip_ratio * p.length[j])
+            if tip > worst:
+                worst, name = tip, f"tip deflection of section {j + 1}"
+        if not np.all(np.isfinite(y)):
+            return -1.0, "non-finite state"
+        return 1.0 - worst, name
+
+
+def simulate(
+    model: Model,
+    *,
+    method: str | None = None,
+    rtol: float | None = None,
+    atol: float | None = None,
+    max_time: float | None = None,
+    sample_rate: float | None = None,
+    y0: np.ndarray | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Trajectory:
+    """Fly ``model`` from its initial state until ground impact or ``max_time``.
+
+    Options left at None take the case's ``[solver]`` values. ``progress`` is called with the
+    current time, at most once per integrator step.
+    """
+    opts = model.case.solver
+    method = method or opts.method
+    rtol = opts.rtol if rtol is None else rtol
+    atol = opts.atol if atol is None else atol
+    t_max = opts.max_time if max_time is None else max_time
+    rate = opts.sample_rate if sample_rate is None else sample_rate
+    # the angle-of-attack limit guards the linear aerodynamics; in vacuum it means nothing
+    alpha_limit = math.radians(opts.max_angle_of_attack_deg)
+    limits = _Limits(
+        math.radians(opts.max_joint_angle_deg),
+        alpha_limit if model.case.aerodynamics.enabled else math.inf,
+        opts.max_tip_deflection_ratio,
+    )
+    p = model.arrays
+    half_width = p.joint_half_width
+    y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
+    nd = model.layout.n_dof
+    grid = np.arange(0.0, t_max + 0.5 / rate, 1.0 / rate)
+    grid = grid[grid <= t_max]
+    burn = model.burn_time
+
+    t = 0.0
+    region = _region(y, nd, p)
+    thrust_on = 1.0 if burn > 0.0 else 0.0
+    times, states = [np.array([0.0])], [y[None, :]]
+    events: list[Event] = []
+    n_rhs = 0
+    first_step = None
+    status, message = Status.MAX_TIME, Status.MAX_TIME.value
+    start = _time.perf_counter()
+
+    def ground(t_, y_, *args):
+        return y_[1]
+
+    ground.terminal, ground.direction = True, -1.0
+
+    def apogee(t_, y_, *args):
+        return y_[nd + 1]
+
+    apogee.terminal, apogee.direction = False, -1.0
+
+    def validity(t_, y_, *args):
+        if progress is not None:
+            progress(t_)
+        return limits.margin(y_, model)[0]
+
+    validity.terminal, validity.direction = True, -1.0
+
+    while True:
+        t_bound = burn if (thrust_on and burn < t_max) else t_max
+        watch = boundaries(region, half_width)
+        joint_events = [_boundary_event(b, p.joint_offset) for b in watch]
+        t_eval = np.append(grid[(grid > t) & (grid < t_bound)], t_bound)
+        sol = solve_ivp(
+            rhs,
+            (t, t_bound),
+            y,
+            method=method,
+            t_eval=t_eval,
+            events=[ground, validity, apogee, *joint_events],
+            rtol=rtol,
+            atol=atol,
+            first_step=first_step,
+            args=(thrust_on, p),
+        )
+        n_rhs += sol.nfev
+        t_out = np.asarray(sol.t, dtype=float)
+        if t_out.size:
+            keep = _on_grid(t_out, grid, t_bound)
+            times.append(t_out[keep])
+            states.append(np.asarray(sol.y).T[keep])
+        for t_apo, y_apo in zip(sol.t_events[2], sol.y_events[2], strict=True):
+            times.append(np.array([t_apo]))
+            states.append(y_apo[None, :])
+            events.append(Event(float(t_apo), "apogee"))
+        if sol.status == -1:
+            status = Status.FAILED
+            message = f"{status.value} at t = {t_out[-1] if t_out.size else t:.6g} s: {sol.message}"
+            break
+        if sol.status == 1:
+            t_event, k = min((te[0], k) for k, te in enumerate(sol.t_events) if te.size and k != 2)
+            y_event = sol.y_events[k][0]
+            times.append(np.array([t_event]))
+            states.append(y_event[None, :])
+            if k == 0:
+                events.append(Event(t_event, "impact"))
+                status, message = Status.IMPACT, Status.IMPACT.value
+                break
+            if k == 1:
+                what = limits.margin(y_event, model)[1]
+                events.append(Event(t_event, "limit", what))
+                status = Status.LIMIT
+                message = f"{status.value}: {what} at t = {t_event:.6g} s (see [solver] max_*)"
+                break
+            new_region = watch[k - 3][2]
+            events.append(
+                Event(t_event, "contact", f"{region_name(region)} -> {region_name(new_region)}")
+            )
+            region = new_region
+            t, y = t_event, y_event
+            # restart with a short first step so that a brief excursion into the new region
+            # is resolved by the step sequence rather than stepped over
+            first_step = _restart_step(t_bound - t)
+            if len(events) > opts.max_switches:
+                status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
+                break
+            continue
+        # reached t_bound
+        t, y = t_bound, np.asarray(sol.y)[:, -1]
+        if thrust_on and t_bound == burn and burn < t_max:
+            thrust_on = 0.0
+            events.append(Event(t, "burnout"))
+            times.append(np.array([t]))
+            states.append(y[None, :])
+            region = _region(y, nd, p)
+            first_step = _restart_step(t_max - t)
+            continue
+        status, message = Status.MAX_TIME, Status.MAX_TIME.value
+        break
+
+    t_all = np.concatenate(times)
+    y_all = np.concatenate(states)
+    t_all, unique = np.unique(t_all, return_index=True)
+    y_all = y_all[unique]
+    regions = np.array([_region(row, nd, p) for row in y_all], dtype=np.int64)
+    return Trajectory(
+        model=model,
+        t=t_all,
+        y=y_all,
+        region=regions,
+        events=tuple(events),
+        status=status,
+        message=message,
+        n_rhs=n_rhs,
+        wall_time=_time.perf_counter() - start,
+        solver={"method": method, "rtol": rtol, "atol": atol},
+    )
+
+
+def _region(y: np.ndarray, nd: int, p) -> int:
+    return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_half_width)
+
+
+def _restart_step(span: float) -> float | None:
+    """First step after a restart: short, but never longer than the remaining span."""
+    return min(1e-5, 0.5 * span) if span > 0 else None
+
+
+def _boundary_event(boundary: tuple[float, int, int], offset: float):
+    level, direction, _ = boundary
+
+    def crossing(t_, y_, *args):
+        return y_[3] - y_[2] - offset - level
+
+    crossing.terminal = True
+    crossing.direction = float(direction)
+    return crossing
+
+
+def _on_grid(t: np.ndarray, grid: np.ndarray, t_bound: float) -> np.ndarray:
+    """Mask of integrator output times that are sample-grid points (drops ``t_bound``
+    when it is only a segment end)."""
+    keep = np.ones(t.size, dtype=bool)
+    if t.size and t[-1] == t_bound:
+        keep[-1] = bool(np.isclose(grid, t_bound, rtol=0.0, atol=1e-12).any())
+    return keep
