@@ -208,7 +208,13 @@ class Initial(_Strict):
 class Solver(_Strict):
     """Integration options and run-away limits."""
 
-    method: Literal["DOP853", "RK45", "Radau", "LSODA", "BDF"] = "DOP853"
+    backend: Literal["compiled", "scipy"] = Field(
+        default="compiled",
+        description="compiled: DOP853 in one compiled loop; scipy: solve_ivp (the reference)",
+    )
+    method: Literal["DOP853", "RK45", "Radau", "LSODA", "BDF"] = Field(
+        default="DOP853", description="integration method; other than DOP853 needs scipy"
+    )
     rtol: float = Field(default=1e-7, gt=1e-14, lt=1e-1)
     atol: float = Field(default=1e-9, gt=0.0, lt=1.0)
     max_time: PositiveFloat = Field(default=600.0, description="stop time if no impact [s]")
@@ -219,6 +225,15 @@ class Solver(_Strict):
         default=0.1, le=1.0, description="|tip deflection| / length that stops the run"
     )
     max_switches: int = Field(default=100_000, ge=1, description="joint contact switches")
+
+    @model_validator(mode="after")
+    def _method_fits_backend(self) -> Solver:
+        if self.backend == "compiled" and self.method != "DOP853":
+            raise ValueError(
+                f"method {self.method!r} needs backend = 'scipy'; the compiled back-end "
+                "integrates with DOP853"
+            )
+        return self
 
 
 class Case(_Strict):

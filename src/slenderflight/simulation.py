@@ -20,13 +20,11 @@ from __future__ import annotations
 import math
 import time as _time
 from collections.abc import Callable
-from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
-from scipy.integrate import solve_ivp
-
 from slenderflight.assembly import Model
-from slenderflight.dynamics import rhs
+from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
 from slenderflight.joint import boundaries, region_name, region_of
 from slenderflight.results import Event, Status, Trajectory
 
@@ -54,41 +52,29 @@ def initial_state(model: Model) -> np.ndarray:
     return y
 
 
-@dataclass(frozen=True)
-class _Limits:
-    """Validity limits of the model, from the solver options."""
-
-    joint: float
-    alpha: float
-    tip_ratio: float
-
-    def margin(self, y: np.ndarray, model: Model) -> tuple[float, str]:
-        """``1 - worst ratio`` (negative outside) and the name of the worst quantity."""
-        p = model.arrays
-        lay = model.layout
-        nd = lay.n_dof
-        worst, name = abs(y[3] - y[2]) / self.joint, "joint angle"
-        vx, vy = y[nd], y[nd + 1]
-        for j in range(2):
-            th = y[2 + j]
-            u_ax = vx * math.cos(th) + vy * math.sin(th)
-            v_n = -vx * math.sin(th) + vy * math.cos(th)
-            if u_ax * u_ax + v_n * v_n > 1.0:
-                ratio = abs(math.atan2(-v_n, u_ax)) / self.alpha
-                if ratio > worst:
-                    worst, name = ratio, f"angle of attack of section {j + 1}"
-            eta = y[lay.eta(j)]
-            tip = abs(float(eta @ p.tip_phi[j, : eta.size])) / (self.tip_ratio * p.length[j])
-            if tip > worst:
-                worst, name = tip, f"tip deflection of section {j + 1}"
-        if not np.all(np.isfinite(y)):
-            return -1.0, "non-finite state"
-        return 1.0 - worst, name
+def limit_name(y: np.ndarray, model: Model, limits: np.ndarray) -> str:
+    """Which validity limit a state violates most (for the stop message)."""
+    p, lay = model.arrays, model.layout
+    nd = lay.n_dof
+    if not np.all(np.isfinite(y)):
+        return "non-finite state"
+    ratios = {"joint angle": abs(y[3] - y[2]) / limits[0]}
+    for j in range(2):
+        th = y[2 + j]
+        e = np.array([math.cos(th), math.sin(th)])
+        n = np.array([-math.sin(th), math.cos(th)])
+        v = y[nd : nd + 2]
+        ratios[f"angle of attack of section {j + 1}"] = abs(math.atan2(-(v @ n), v @ e)) / limits[1]
+        eta = y[lay.eta(j)]
+        tip = abs(float(eta @ p.tip_phi[j, : eta.size]))
+        ratios[f"tip deflection of section {j + 1}"] = tip / (limits[2] * p.length[j])
+    return max(ratios, key=ratios.get)
 
 
 def simulate(
     model: Model,
     *,
+    backend: str | None = None,
     method: str | None = None,
     rtol: float | None = None,
     atol: float | None = None,
@@ -99,22 +85,35 @@ def simulate(
 ) -> Trajectory:
     """Fly ``model`` from its initial state until ground impact or ``max_time``.
 
-    Options left at None take the case's ``[solver]`` values. ``progress`` is called with the
-    current time, at most once per integrator step.
+    Options left at None take the case's ``[solver]`` values. ``backend`` is ``"compiled"``
+    (DOP853 in compiled code) or ``"scipy"`` (``solve_ivp`` with ``method``). ``progress`` is
+    called with the simulated time after each segment (and, with SciPy, after each step).
     """
     opts = model.case.solver
+    backend = backend or opts.backend
     method = method or opts.method
+    if backend == "compiled" and method != "DOP853":
+        raise ValueError(
+            f"solver.method {method!r} needs solver.backend = 'scipy'; the compiled back-end "
+            "integrates with DOP853"
+        )
     rtol = opts.rtol if rtol is None else rtol
     atol = opts.atol if atol is None else atol
     t_max = opts.max_time if max_time is None else max_time
     rate = opts.sample_rate if sample_rate is None else sample_rate
     # the angle-of-attack limit guards the linear aerodynamics; in vacuum it means nothing
     alpha_limit = math.radians(opts.max_angle_of_attack_deg)
-    limits = _Limits(
-        math.radians(opts.max_joint_angle_deg),
-        alpha_limit if model.case.aerodynamics.enabled else math.inf,
-        opts.max_tip_deflection_ratio,
+    limits = np.array(
+        [
+            math.radians(opts.max_joint_angle_deg),
+            alpha_limit if model.case.aerodynamics.enabled else math.inf,
+            opts.max_tip_deflection_ratio,
+        ]
     )
+    if backend == "compiled":
+        run = compiled.run_segment
+    else:
+        run = partial(reference.run_segment, method=method, progress=progress)
     p = model.arrays
     half_width = p.joint_half_width
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
@@ -133,84 +132,53 @@ def simulate(
     status, message = Status.MAX_TIME, Status.MAX_TIME.value
     start = _time.perf_counter()
 
-    def ground(t_, y_, *args):
-        return y_[1]
-
-    ground.terminal, ground.direction = True, -1.0
-
-    def apogee(t_, y_, *args):
-        return y_[nd + 1]
-
-    apogee.terminal, apogee.direction = False, -1.0
-
-    def validity(t_, y_, *args):
-        if progress is not None:
-            progress(t_)
-        return limits.margin(y_, model)[0]
-
-    validity.terminal, validity.direction = True, -1.0
-
     while True:
         t_bound = burn if (thrust_on and burn < t_max) else t_max
         watch = boundaries(region, half_width)
-        joint_events = [_boundary_event(b, p.joint_offset) for b in watch]
-        t_eval = np.append(grid[(grid > t) & (grid < t_bound)], t_bound)
-        sol = solve_ivp(
-            rhs,
-            (t, t_bound),
-            y,
-            method=method,
-            t_eval=t_eval,
-            events=[ground, validity, apogee, *joint_events],
-            rtol=rtol,
-            atol=atol,
-            first_step=first_step,
-            args=(thrust_on, p),
+        seg = run(
+            model, t, y, t_bound, thrust_on, rtol=rtol, atol=atol, first_step=first_step,
+            samples=grid[(grid > t) & (grid <= t_bound)], limits=limits, watch=watch,
         )
-        n_rhs += sol.nfev
-        t_out = np.asarray(sol.t, dtype=float)
-        if t_out.size:
-            keep = _on_grid(t_out, grid, t_bound)
-            times.append(t_out[keep])
-            states.append(np.asarray(sol.y).T[keep])
-        for t_apo, y_apo in zip(sol.t_events[2], sol.y_events[2], strict=True):
-            times.append(np.array([t_apo]))
-            states.append(y_apo[None, :])
-            events.append(Event(float(t_apo), "apogee"))
-        if sol.status == -1:
+        n_rhs += seg.n_rhs
+        times += [seg.t, seg.apogee_t]
+        states += [seg.y, seg.apogee_y]
+        events += [Event(float(ta), "apogee") for ta in seg.apogee_t]
+        if progress is not None:
+            progress(seg.t_end)
+        if seg.failed:
+            times.append(np.array([seg.t_end]))
+            states.append(seg.y_end[None, :])
             status = Status.FAILED
-            message = f"{status.value} at t = {t_out[-1] if t_out.size else t:.6g} s: {sol.message}"
+            message = f"{status.value} at t = {seg.t_end:.6g} s: {seg.failed}"
             break
-        if sol.status == 1:
-            t_event, k = min((te[0], k) for k, te in enumerate(sol.t_events) if te.size and k != 2)
-            y_event = sol.y_events[k][0]
-            times.append(np.array([t_event]))
-            states.append(y_event[None, :])
-            if k == 0:
-                events.append(Event(t_event, "impact"))
-                status, message = Status.IMPACT, Status.IMPACT.value
-                break
-            if k == 1:
-                what = limits.margin(y_event, model)[1]
-                events.append(Event(t_event, "limit", what))
-                status = Status.LIMIT
-                message = f"{status.value}: {what} at t = {t_event:.6g} s (see [solver] max_*)"
-                break
-            new_region = watch[k - 3][2]
+        t, y = seg.t_end, seg.y_end
+        if seg.event >= 0:
+            times.append(np.array([t]))
+            states.append(y[None, :])
+        if seg.event == GROUND:
+            events.append(Event(t, "impact"))
+            status, message = Status.IMPACT, Status.IMPACT.value
+            break
+        if seg.event == VALIDITY:
+            what = limit_name(y, model, limits)
+            events.append(Event(t, "limit", what))
+            status = Status.LIMIT
+            message = f"{status.value}: {what} at t = {t:.6g} s (see [solver] max_*)"
+            break
+        if seg.event >= FIRST_BOUNDARY:
+            new_region = watch[seg.event - FIRST_BOUNDARY][2]
             events.append(
-                Event(t_event, "contact", f"{region_name(region)} -> {region_name(new_region)}")
+                Event(t, "contact", f"{region_name(region)} -> {region_name(new_region)}")
             )
             region = new_region
-            t, y = t_event, y_event
             # restart with a short first step so that a brief excursion into the new region
             # is resolved by the step sequence rather than stepped over
             first_step = _restart_step(t_bound - t)
-            if len(events) > opts.max_switches:
+            if _count(events) > opts.max_switches:
                 status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
                 break
             continue
         # reached t_bound
-        t, y = t_bound, np.asarray(sol.y)[:, -1]
         if thrust_on and t_bound == burn and burn < t_max:
             thrust_on = 0.0
             events.append(Event(t, "burnout"))
@@ -232,13 +200,17 @@ def simulate(
         t=t_all,
         y=y_all,
         region=regions,
-        events=tuple(events),
+        events=tuple(sorted(events, key=lambda e: e.t)),
         status=status,
         message=message,
         n_rhs=n_rhs,
         wall_time=_time.perf_counter() - start,
-        solver={"method": method, "rtol": rtol, "atol": atol},
+        solver={"backend": backend, "method": method, "rtol": rtol, "atol": atol},
     )
+
+
+def _count(events: list[Event]) -> int:
+    return sum(1 for e in events if e.kind == "contact")
 
 
 def _region(y: np.ndarray, nd: int, p) -> int:
