@@ -23,6 +23,7 @@ from collections.abc import Callable
 from functools import partial
 
 import numpy as np
+
 from slenderflight.assembly import Model
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
 from slenderflight.joint import boundaries, region_name, region_of
@@ -136,8 +137,17 @@ def simulate(
         t_bound = burn if (thrust_on and burn < t_max) else t_max
         watch = boundaries(region, half_width)
         seg = run(
-            model, t, y, t_bound, thrust_on, rtol=rtol, atol=atol, first_step=first_step,
-            samples=grid[(grid > t) & (grid <= t_bound)], limits=limits, watch=watch,
+            model,
+            t,
+            y,
+            t_bound,
+            thrust_on,
+            rtol=rtol,
+            atol=atol,
+            first_step=first_step,
+            samples=grid[(grid > t) & (grid <= t_bound)],
+            limits=limits,
+            watch=watch,
         )
         n_rhs += seg.n_rhs
         times += [seg.t, seg.apogee_t]

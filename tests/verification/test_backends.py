@@ -10,10 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.integrate._ivp.dop853_coefficients as scipy_tables
-from conftest import make_model
 
 import slenderflight as sf
 from slenderflight.integrate import dop853_tables as ours
+
+from conftest import make_model
 
 
 def test_tables_are_dop853():

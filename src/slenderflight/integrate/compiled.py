@@ -19,16 +19,16 @@ from numba import njit
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY, Segment
 from slenderflight.integrate.dop853_tables import (
-    A,
     A_EXTRA,
-    B,
-    C,
     C_EXTRA,
-    D,
     E3,
     E5,
     INTERPOLATOR_POWER,
     N_STAGES,
+    A,
+    B,
+    C,
+    D,
 )
 
 SAFETY = 0.9
@@ -214,8 +214,20 @@ def _initial_step(t, y, f, thrust_on, p, rtol, atol, span):
 
 @njit(cache=True)
 def integrate_segment(
-    t0, y0, t_bound, thrust_on, p, rtol, atol, first_step, samples, limits, levels, directions,
-    offset, max_steps,
+    t0,
+    y0,
+    t_bound,
+    thrust_on,
+    p,
+    rtol,
+    atol,
+    first_step,
+    samples,
+    limits,
+    levels,
+    directions,
+    offset,
+    max_steps,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event.
 
@@ -299,8 +311,19 @@ def integrate_segment(
                 if t_e < t_hit:
                     t_hit, hit = t_e, e
             if _crossed(g_old[APOGEE], g_new[APOGEE], direction[APOGEE]):
-                x = _locate(APOGEE, big_f, y, g_old[APOGEE], g_new[APOGEE], h_step, t, p, limits,
-                            levels, offset)
+                x = _locate(
+                    APOGEE,
+                    big_f,
+                    y,
+                    g_old[APOGEE],
+                    g_new[APOGEE],
+                    h_step,
+                    t,
+                    p,
+                    limits,
+                    levels,
+                    offset,
+                )
                 t_e = t + x * h_step
                 if t_e <= t_hit and n_apo < MAX_APOGEES:
                     apo_t[n_apo] = t_e
@@ -326,16 +349,38 @@ def integrate_segment(
 
 
 def run_segment(
-    model, t0, y0, t_bound, thrust_on, *, rtol, atol, first_step, samples, limits, watch,
+    model,
+    t0,
+    y0,
+    t_bound,
+    thrust_on,
+    *,
+    rtol,
+    atol,
+    first_step,
+    samples,
+    limits,
+    watch,
     max_steps=50_000_000,
 ) -> Segment:
     """Python face of :func:`integrate_segment`; ``watch`` as from ``joint.boundaries``."""
     levels = np.array([b[0] for b in watch], dtype=float)
     directions = np.array([float(b[1]) for b in watch])
     res = integrate_segment(
-        float(t0), np.asarray(y0, float), float(t_bound), float(thrust_on), model.arrays,
-        float(rtol), float(atol), float(first_step or 0.0), samples, limits, levels, directions,
-        float(model.arrays.joint_offset), int(max_steps),
+        float(t0),
+        np.asarray(y0, float),
+        float(t_bound),
+        float(thrust_on),
+        model.arrays,
+        float(rtol),
+        float(atol),
+        float(first_step or 0.0),
+        samples,
+        limits,
+        levels,
+        directions,
+        float(model.arrays.joint_offset),
+        int(max_steps),
     )
     n_out, out_y, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
     failed = ""
@@ -344,7 +389,7 @@ def run_segment(
     elif code == 2:
         failed = f"more than {max_steps} steps in one segment"
     return Segment(
-        t=samples[np.searchsorted(samples, t0, side="right"):][:n_out].copy(),
+        t=samples[np.searchsorted(samples, t0, side="right") :][:n_out].copy(),
         y=out_y[:n_out],
         apogee_t=apo_t[:n_apo].copy(),
         apogee_y=apo_y[:n_apo].copy(),

@@ -16,8 +16,20 @@ from slenderflight.integrate.compiled import validity_margin
 
 
 def run_segment(
-    model, t0, y0, t_bound, thrust_on, *, rtol, atol, first_step, samples, limits, watch,
-    method="DOP853", progress=None,
+    model,
+    t0,
+    y0,
+    t_bound,
+    thrust_on,
+    *,
+    rtol,
+    atol,
+    first_step,
+    samples,
+    limits,
+    watch,
+    method="DOP853",
+    progress=None,
 ) -> Segment:
     """One segment with ``solve_ivp``; same contract as the compiled ``run_segment``."""
     p = model.arrays
@@ -43,8 +55,16 @@ def run_segment(
     inside = samples[(samples > t0) & (samples <= t_bound)]
     t_eval = inside if inside.size and inside[-1] == t_bound else np.append(inside, t_bound)
     sol = solve_ivp(
-        rhs, (t0, t_bound), np.asarray(y0, float), method=method, t_eval=t_eval, events=events,
-        rtol=rtol, atol=atol, first_step=first_step, args=(thrust_on, p),
+        rhs,
+        (t0, t_bound),
+        np.asarray(y0, float),
+        method=method,
+        t_eval=t_eval,
+        events=events,
+        rtol=rtol,
+        atol=atol,
+        first_step=first_step,
+        args=(thrust_on, p),
     )
     t_out = np.asarray(sol.t, dtype=float)
     y_out = np.asarray(sol.y, dtype=float).T.reshape(t_out.size, len(y0))
