@@ -121,7 +121,7 @@ def paper_case_dict(n_modes: int = 2) -> dict:
         },
         "thrust": {"force": 30_000.0, "burn_time": 5.0},
         "initial": {"speed": 400.0, "launch_angle_deg": 45.0},
-        "solver": {"max_time": 600.0, "sample_rate": 100.0},
+        "solver": {"max_time": 600.0, "sample_rate": 200.0},
     }
 
 
