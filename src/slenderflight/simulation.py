@@ -88,7 +88,7 @@ def simulate(
 
     Options left at None take the case's ``[solver]`` values. ``backend`` is ``"compiled"``
     (DOP853 in compiled code) or ``"scipy"`` (``solve_ivp`` with ``method``). ``progress`` is
-    called with the simulated time after each segment (and, with SciPy, after each step).
+    called with the simulated time every few thousand steps.
     """
     opts = model.case.solver
     backend = backend or opts.backend
@@ -162,6 +162,9 @@ def simulate(
             message = f"{status.value} at t = {seg.t_end:.6g} s: {seg.failed}"
             break
         t, y = seg.t_end, seg.y_end
+        if seg.paused:
+            first_step = seg.last_step
+            continue
         if seg.event >= 0:
             times.append(np.array([t]))
             states.append(y[None, :])

@@ -30,6 +30,8 @@ class Segment:
     ``t``/``y`` are the samples inside the segment (grid points and the end point when it is
     a grid point); ``apogee_t``/``apogee_y`` the apogees met; ``event`` the index of the
     terminal event that ended it (-1 if it reached ``t_bound``), at ``t_end``/``y_end``.
+    ``paused`` means the integrator returned early (for progress reports); resuming from
+    ``t_end``, ``y_end`` with ``first_step = last_step`` continues the same step sequence.
     """
 
     t: np.ndarray
@@ -42,3 +44,4 @@ class Segment:
     n_rhs: int
     failed: str = ""
     last_step: float = 0.0
+    paused: bool = False

@@ -232,8 +232,9 @@ def integrate_segment(
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event.
 
     Returns ``(n_samples, out_y, n_apogee, apo_t, apo_y, event, t_end, y_end, n_rhs, code,
-    last_h)``; ``code`` is 0 on success, 1 when the step size fell below round-off, 2 when
-    ``max_steps`` was exceeded.
+    last_h)``; ``code`` is 0 on success, 1 when the step size fell below round-off, 2 after
+    ``max_steps`` steps (a pause: calling again from ``t_end``, ``y_end`` with
+    ``first_step = last_h`` continues the same step sequence).
     """
     n = y0.size
     n_ev = FIRST_BOUNDARY + levels.size
@@ -361,9 +362,13 @@ def run_segment(
     samples,
     limits,
     watch,
-    max_steps=50_000_000,
+    max_steps=20_000,
 ) -> Segment:
-    """Python face of :func:`integrate_segment`; ``watch`` as from ``joint.boundaries``."""
+    """Python face of :func:`integrate_segment`; ``watch`` as from ``joint.boundaries``.
+
+    Returns after at most ``max_steps`` steps with ``paused=True`` so that the caller can
+    report progress and resume.
+    """
     levels = np.array([b[0] for b in watch], dtype=float)
     directions = np.array([float(b[1]) for b in watch])
     res = integrate_segment(
@@ -383,11 +388,7 @@ def run_segment(
         int(max_steps),
     )
     n_out, out_y, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
-    failed = ""
-    if code == 1:
-        failed = "step size fell below round-off (stiff or non-finite state)"
-    elif code == 2:
-        failed = f"more than {max_steps} steps in one segment"
+    failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""
     return Segment(
         t=samples[np.searchsorted(samples, t0, side="right") :][:n_out].copy(),
         y=out_y[:n_out],
@@ -399,4 +400,5 @@ def run_segment(
         n_rhs=int(n_rhs),
         failed=failed,
         last_step=float(last_h),
+        paused=code == 2,
     )
