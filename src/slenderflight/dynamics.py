@@ -1,6 +1,8 @@
 """Equations of motion ``M(q) q_ddot = f(t, q, q_dot)`` and derived outputs.
 
-Pure functions of ``(t, y, thrust_on, arrays)``, compiled with Numba. The derivation
+Pure functions of ``(t, y, thrust_on, arrays)``, compiled with Numba. They accept a complex
+state as well (branch decisions use the real part), so that the linearisation can take an
+exact complex-step derivative of the very function the simulator integrates. The derivation
 is in ``docs/model.md``; the equation numbers below refer to it.
 
 Kinematics: a material point at distance ``x`` from the joint on section j sits at
@@ -10,8 +12,6 @@ forward one, and ``u_j = sum_i phi_ji(x) eta_ji``.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit
@@ -39,13 +39,16 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
     nd = 4 + n0 + p.n_modes[1]
     q = y[:nd]
     qd = y[nd:]
-    mass = np.zeros((nd, nd))
-    f = np.zeros(nd)
+    # ``+ 0 * y[0]`` gives the arrays the state's dtype (float, or complex for the complex
+    # step); ``dtype=y.dtype`` would not box back to Python in Numba
+    zero = 0.0 * y[0]
+    mass = np.zeros((nd, nd)) + zero
+    f = np.zeros(nd) + zero
     vx = qd[0]
     vy = qd[1]
     g = p.gravity
     rho = p.aero_on * density_at(
-        q[1], p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
+        q[1].real, p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
     )
     qs = 0.5 * rho * p.reference_area
     m_total = p.mass[0] + p.mass[1]
@@ -59,8 +62,8 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         k = 2 + j
         th = q[k]
         thd = qd[k]
-        c = math.cos(th)
-        s = math.sin(th)
+        c = np.cos(th)
+        s = np.sin(th)
         gm = p.first_moment[j]
         # modal sums
         ie = 0.0  # int u dm
@@ -138,7 +141,7 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         off += n
     # zero-lift drag at the joint, against the joint velocity
     if p.drag_coefficient > 0.0:
-        speed = math.sqrt(vx * vx + vy * vy)
+        speed = np.sqrt(vx * vx + vy * vy)
         f[0] -= qs * p.drag_coefficient * speed * vx
         f[1] -= qs * p.drag_coefficient * speed * vy
     # joint spring and damper (acts +M on theta1, -M on theta2)
@@ -155,14 +158,14 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         for i in range(n0):
             u_tip += p.tip_phi[0, i] * q[4 + i]
             slope_tip += p.tip_slope[0, i] * q[4 + i]
-        rel = sg * slope_tip + p.misalignment_amplitude * math.sin(p.misalignment_frequency * t)
+        rel = sg * slope_tip + p.misalignment_amplitude * np.sin(p.misalignment_frequency * t)
         th3 = q[2] + rel
         force = p.thrust_force
-        f[0] += force * math.cos(th3)
-        f[1] += force * math.sin(th3)
-        f[2] += sg * p.length[0] * force * math.sin(rel) - u_tip * force * math.cos(rel)
+        f[0] += force * np.cos(th3)
+        f[1] += force * np.sin(th3)
+        f[2] += sg * p.length[0] * force * np.sin(rel) - u_tip * force * np.cos(rel)
         for i in range(n0):
-            f[4 + i] += p.tip_phi[0, i] * force * math.sin(rel)
+            f[4 + i] += p.tip_phi[0, i] * force * np.sin(rel)
     return mass, f
 
 
@@ -196,7 +199,7 @@ def mechanical_energy(y, p):
             ie += p.modal_inertia[j, i] * y[off + i]
             for m in range(n):
                 energy += 0.5 * y[off + i] * p.modal_stiff[j, i, m] * y[off + m]
-        energy += g * (p.side[j] * p.first_moment[j] * math.sin(th) + ie * math.cos(th))
+        energy += g * (p.side[j] * p.first_moment[j] * np.sin(th) + ie * np.cos(th))
         off += n
     delta = y[3] - y[2] - p.joint_offset
     energy += joint_energy(delta, p.joint_half_width, p.joint_stiffness)

@@ -25,12 +25,13 @@ BOUNDARY_TOL = 1e-12
 
 @njit(cache=True)
 def joint_moment(delta, half_width, stiffness):
-    """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad]."""
-    if delta > half_width:
+    """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad] (real or complex; the
+    region is decided by the real part)."""
+    if delta.real > half_width:
         return stiffness * (delta - half_width)
-    if delta < -half_width:
+    if delta.real < -half_width:
         return stiffness * (delta + half_width)
-    return 0.0
+    return 0.0 * delta
 
 
 @njit(cache=True)
