@@ -1,4 +1,4 @@
-"""Command line: ``slenderflight run | modes | example`` (presentation only, no physics)."""
+"""Command line: ``slenderflight run | modes | stability | example`` (presentation only)."""
 
 from __future__ import annotations
 
@@ -119,6 +119,84 @@ def cmd_modes(args) -> int:
     return 0
 
 
+def cmd_stability(args) -> int:
+    """Eigenvalues versus speed, critical speeds, plots and data."""
+    import pandas as pd
+
+    from slenderflight.plots import plot_stability
+    from slenderflight.stability import modes_table, parse_speeds, stability
+
+    try:
+        speeds = parse_speeds(args.speeds)
+    except ValueError as err:
+        raise CaseError(str(err)) from None
+    case = _load(args)
+    model = assemble(case)
+    kw = {"gravity": args.gravity, "thrust": args.thrust}
+    states = {"contact": None}
+    if case.joint.freeplay_total_deg > 0.0:
+        states["slack"] = 0.0
+    start = time.perf_counter()
+    results = {
+        name: stability(model, speeds, joint_stiffness=k, **kw) for name, k in states.items()
+    }
+    elapsed = time.perf_counter() - start
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"{case.name}: {speeds.size} speeds {speeds[0]:g}..{speeds[-1]:g} m/s, "
+        f"modes per section {[s.n_modes for s in case.sections]}, {elapsed:.2f} s"
+    )
+    rows = []
+    for name, result in results.items():
+        k = result.sweep.joint_stiffness
+        print(f"\njoint {name} (K = {k:g} N m/rad):")
+        for kind in ("divergence", "flutter"):
+            crit = result.first(kind)
+            if crit is None:
+                print(f"  {kind:<10}  none in range")
+            else:
+                extra = (
+                    f", {crit.frequency:.2f} rad/s ({crit.branch_label})"
+                    if kind == "flutter"
+                    else ""
+                )
+                print(f"  {kind:<10}  {crit.speed:.2f} m/s{extra}")
+        table = modes_table(result.sweep)
+        print(
+            f"  {'branch':<14}{'U [m/s]':>9}{'omega':>11}{'zeta':>9}"
+            f"{'U':>9}{'omega':>11}{'zeta':>9}"
+        )
+        for row in table:
+            print(
+                f"  {row['label']:<14}{row['speed_first']:>9.0f}{row['frequency_first']:>11.3f}"
+                f"{row['damping_first']:>9.4f}{row['speed_last']:>9.0f}"
+                f"{row['frequency_last']:>11.3f}{row['damping_last']:>9.4f}"
+            )
+        ds = result.sweep.to_xarray()
+        ds.attrs["critical_speeds"] = str([(c.kind, c.speed, c.frequency) for c in result.critical])
+        ds.to_netcdf(out / f"stability_{name}.nc", engine="h5netcdf")
+        frame = ds[["real", "imag", "frequency", "damping_ratio"]].to_dataframe().reset_index()
+        frame.insert(0, "joint", name)
+        rows.append(frame)
+    pd.concat(rows).to_csv(out / "stability.csv", index=False)
+    if args.modes_study:
+        print("\ndivergence speed with the joint in contact, by modes per section:")
+        study = []
+        for n in range(0, 5):
+            changed = case.with_changes(**{"sections.0.n_modes": n, "sections.1.n_modes": n})
+            crit = stability(assemble(changed), speeds, **kw).first("divergence")
+            value = "none in range" if crit is None else f"{crit.speed:.2f} m/s"
+            print(f"  {n} modes: {value}")
+            study.append(
+                {"modes_per_section": n, "divergence_speed": None if crit is None else crit.speed}
+            )
+        pd.DataFrame(study).to_csv(out / "divergence_vs_modes.csv", index=False)
+    figures = plot_stability(results, out)
+    print(f"\nwrote {out}/stability_*.nc, stability.csv and {len(figures)} plots")
+    return 0
+
+
 def cmd_example(args) -> int:
     """Write the built-in paper case as a TOML case file."""
     path = write_case(paper_case(args.modes), args.output)
@@ -144,6 +222,20 @@ def build_parser() -> argparse.ArgumentParser:
     modes.add_argument("--example", action="store_true", help="use the built-in paper case")
     modes.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
     modes.set_defaults(func=cmd_modes)
+
+    stab = sub.add_parser("stability", help="eigenvalues versus speed, divergence and flutter")
+    stab.add_argument("case", nargs="?", help="case file (TOML)")
+    stab.add_argument("--example", action="store_true", help="use the built-in paper case")
+    stab.add_argument("--speeds", default="0:4000:10", help="START:STOP:STEP [m/s] or a list")
+    stab.add_argument("--gravity", action="store_true", help="keep gravity in the linearisation")
+    stab.add_argument("--thrust", action="store_true", help="keep thrust in the linearisation")
+    stab.add_argument(
+        "--modes-study",
+        action="store_true",
+        help="divergence speed with 0..4 modes per section (paper Table 5)",
+    )
+    stab.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    stab.set_defaults(func=cmd_stability)
 
     example = sub.add_parser("example", help="write the paper's test case as a case file")
     example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")

@@ -27,9 +27,11 @@ BOUNDARY_TOL = 1e-12
 def joint_moment(delta, half_width, stiffness):
     """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad] (real or complex; the
     region is decided by the real part)."""
-    if delta.real > half_width:
+    # closed comparisons: on a boundary both sides give 0, and a linear spring (h = 0) keeps
+    # its slope K at delta = 0, which the complex-step linearisation differentiates
+    if delta.real >= half_width:
         return stiffness * (delta - half_width)
-    if delta.real < -half_width:
+    if delta.real <= -half_width:
         return stiffness * (delta + half_width)
     return 0.0 * delta
 

@@ -58,39 +58,58 @@ def barrowman_fin_slope(
     return fins * (1.0 + radius / (span + radius))
 
 
-def nose_lift_slope(x_from_joint: np.ndarray, section_length: float) -> np.ndarray:
+def nose_lift_slope(
+    x_from_joint: np.ndarray, section_length: float, nose_length: float = NOSE_LENGTH
+) -> np.ndarray:
     """Slender-body lift slope of the conical nose [1/(m rad)] on the forward section.
 
     With ``s`` the distance from the tip and ``A = S (s / l_n)^2``,
     ``(2/S) dA/ds = 4 s / l_n^2`` on the nose and zero on the cylinder behind it.
     """
     s = section_length - np.asarray(x_from_joint, float)
-    return np.where(s <= NOSE_LENGTH, 4.0 * s / NOSE_LENGTH**2, 0.0)
+    return np.where(s <= nose_length, 4.0 * s / nose_length**2, 0.0)
 
 
-def lift_tables(scale: float = LIFT_SCALE) -> tuple[dict, dict]:
-    """Lift-slope tables ``{x, value}`` of the aft and forward sections (x from the joint)."""
-    length = SECTION_LENGTH
-    fin_total = barrowman_fin_slope(
+def fin_set_slope() -> float:
+    """Normal-force slope of the tail-fin set of the reconstruction [1/rad]."""
+    return barrowman_fin_slope(
         FIN_COUNT, FIN_SPAN, FIN_ROOT_CHORD, FIN_TIP_CHORD, FIN_MID_CHORD_LENGTH, BODY_DIAMETER
     )
+
+
+def lift_tables(
+    scale: float = LIFT_SCALE,
+    *,
+    nose_length: float = NOSE_LENGTH,
+    fin_slope: float | None = None,
+) -> tuple[dict, dict]:
+    """Lift-slope tables ``{x, value}`` of the aft and forward sections (x from the joint).
+
+    ``nose_length`` and ``fin_slope`` (default: Barrowman's value for the fin set) exist for
+    sensitivity studies; the example uses the defaults.
+    """
+    length = SECTION_LENGTH
+    fin_total = fin_set_slope() if fin_slope is None else fin_slope
     ramp = 0.005  # m; the fin loading rises over 5 mm ahead of the root leading edge
     fin_start = length - FIN_ROOT_CHORD
     fin_x = [0.0, fin_start - ramp, fin_start, length]
     fin_level = fin_total / (FIN_ROOT_CHORD + ramp / 2.0)
     aft = {"x": fin_x, "value": [0.0, 0.0, scale * fin_level, scale * fin_level]}
-    nose_start = length - NOSE_LENGTH
+    nose_start = length - nose_length
     fwd_x = np.array([0.0, nose_start - ramp, nose_start, length])
-    fwd_values = nose_lift_slope(fwd_x, length)
+    fwd_values = nose_lift_slope(fwd_x, length, nose_length)
     fwd_values[1] = 0.0  # the cylinder carries no load; the nose base rises over the ramp
     fwd_values *= 2.0 / np.trapezoid(fwd_values, fwd_x)  # keep the slender-body total, 2/rad
     forward = {"x": fwd_x.tolist(), "value": [scale * float(v) for v in fwd_values]}
     return aft, forward
 
 
-def paper_case_dict(n_modes: int = 2) -> dict:
-    """The built-in example as a plain dictionary (what ``slenderflight example`` writes)."""
-    aft_lift, fwd_lift = lift_tables()
+def paper_case_dict(n_modes: int = 2, **lift_options) -> dict:
+    """The built-in example as a plain dictionary (what ``slenderflight example`` writes).
+
+    ``lift_options`` go to :func:`lift_tables` (sensitivity studies only).
+    """
+    aft_lift, fwd_lift = lift_tables(**lift_options)
     return {
         "schema_version": 1,
         "name": "paper-test-case",

@@ -111,3 +111,55 @@ def _dead_band(ax, model: Model, horizontal: bool) -> None:
     for sign in (-1.0, 1.0):
         level = joint.offset_deg + sign * joint.freeplay_total_deg / 2.0
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")
+
+
+def plot_stability(results: dict, directory: str | Path) -> list[Path]:
+    """Frequency and damping versus speed (the paper's Fig. 3 a/b) and a root locus.
+
+    ``results`` maps a joint-state name ("contact", "slack") to a ``StabilityResult``.
+    """
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    styles = {"contact": "-", "slack": ":"}
+    fig_f, ax_f = plt.subplots(figsize=(7, 4.5))
+    fig_d, (ax_r, ax_z) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    fig_l, ax_l = plt.subplots(figsize=(6, 5))
+    for name, result in results.items():
+        sw = result.sweep
+        for b in range(sw.eigenvalues.shape[1]):
+            if sw.eigenvalues[0, b].imag < 0:
+                continue
+            line = ax_f.plot(sw.speeds, sw.frequencies[:, b], styles.get(name, "-"), lw=1)[0]
+            color = line.get_color()
+            ax_r.plot(
+                sw.speeds, sw.eigenvalues[:, b].real, styles.get(name, "-"), lw=1, color=color
+            )
+            ax_z.plot(sw.speeds, sw.damping_ratios[:, b], styles.get(name, "-"), lw=1, color=color)
+        lam = sw.eigenvalues.ravel()
+        speed = np.repeat(sw.speeds, sw.eigenvalues.shape[1])
+        sc = ax_l.scatter(lam.real, lam.imag, c=speed, s=2, cmap="viridis", label=name)
+        for crit in result.critical:
+            for ax in (ax_f, ax_r, ax_z):
+                ax.axvline(crit.speed, color="r", lw=0.7, ls="--")
+    fig_l.colorbar(sc, ax=ax_l, label="speed [m/s]")
+    ax_f.set_xlabel("speed U [m/s]")
+    ax_f.set_ylabel("frequency |Im lambda| [rad/s]")
+    ax_f.set_yscale("symlog", linthresh=10.0)
+    ax_f.set_title("frequency vs speed (solid: joint in contact, dotted: slack)")
+    ax_r.set_ylabel("Re lambda [1/s]")
+    ax_r.set_yscale("symlog", linthresh=1.0)
+    ax_z.set_ylabel("damping ratio")
+    ax_z.set_ylim(-1.05, 1.05)
+    ax_z.set_xlabel("speed U [m/s]")
+    ax_l.set_xlabel("Re lambda [1/s]")
+    ax_l.set_ylabel("Im lambda [rad/s]")
+    ax_l.set_xscale("symlog", linthresh=1.0)
+    ax_l.set_yscale("symlog", linthresh=10.0)
+    ax_l.set_title("root locus")
+    for ax in (ax_f, ax_r, ax_z, ax_l):
+        ax.grid(True, alpha=0.3)
+    return [
+        _save(fig_f, directory / "frequency_vs_speed.png"),
+        _save(fig_d, directory / "damping_vs_speed.png"),
+        _save(fig_l, directory / "root_locus.png"),
+    ]

@@ -104,3 +104,22 @@ def test_installed_entry_point(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     assert "[joint]" in out.read_text()
+
+
+def test_stability_command(tmp_path, capsys):
+    """stability prints both joint bounds, the divergence speed and writes data and plots."""
+    out = tmp_path / "stab"
+    assert main(["stability", "--example", "--speeds", "0:3000:50", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "joint contact" in printed and "joint slack" in printed
+    assert "divergence  2475.00 m/s" in printed
+    assert "none in range" in printed  # flutter, and divergence with the slack joint
+    for name in (
+        "stability_contact.nc",
+        "stability_slack.nc",
+        "stability.csv",
+        "frequency_vs_speed.png",
+        "damping_vs_speed.png",
+        "root_locus.png",
+    ):
+        assert (out / name).stat().st_size > 0, name

@@ -1,0 +1,155 @@
+"""Linearisation of the simulator's own equations about straight flight at speed U.
+
+The Jacobian is the complex-step derivative of :func:`slenderflight.dynamics.rhs` (exact to
+round-off, Squire & Trapp 1998), taken at the reference state ``theta1 = theta2 = 0``,
+``eta = 0``, joint velocity ``(U, 0)``. From the full first-order system the axial
+coordinate and velocity (``X``, ``X_dot``) and the lateral position ``Y`` are dropped: at the
+reference none of the other equations depends on them.
+
+Flight-path invariance. Without gravity a straight flight rotated by a small angle gamma is
+again a straight flight: the direction ``theta1 = theta2 = gamma``, ``Y_dot = U gamma`` is an
+exact zero root. For ``U > 0`` the coordinates are changed to
+``a_j = theta_j - gamma`` and ``gamma = Y_dot / U``; gamma's column is then zero and it is
+removed, which leaves the system of the angles of attack ``a_j``, the modal coordinates and
+the rates, whose eigenvalues are those of the vehicle less that trivial root. With gravity on
+(or at ``U = 0``) the lateral velocity ``Y_dot`` is kept as a state instead.
+
+The freeplay joint has no single linearisation: :func:`linearize` takes the joint stiffness
+to use (0 for the slack joint, K for the joint in contact) and always a linear law.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from slenderflight.assembly import Model
+from slenderflight.dynamics import mass_matrix_and_forces, rhs
+
+COMPLEX_STEP = 1e-30
+
+
+@dataclass(frozen=True)
+class LinearSystem:
+    """``x_dot = A x`` about straight flight at ``speed``, with named states."""
+
+    speed: float
+    matrix: np.ndarray
+    state_names: tuple[str, ...]
+    joint_stiffness: float
+    flight_path_removed: bool
+
+    @property
+    def n_positions(self) -> int:
+        """Number of displacement-like states (the first half, or all but the rates)."""
+        return sum(1 for n in self.state_names if not n.endswith("_rate"))
+
+
+def structural_modes(model: Model, joint_stiffness: float | None = None):
+    """Free-free natural frequencies [rad/s] and mode shapes of the structure at rest.
+
+    Generalised eigenproblem ``K v = w^2 M v`` with ``M`` the model's mass matrix at
+    ``q = 0`` and ``K`` the complex-step Jacobian of the restoring forces (joint and
+    bending), both in ``(Y, theta1, theta2, eta...)``; the rigid-body roots are zero.
+    """
+    import scipy.linalg as sla
+
+    k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
+    arrays = model.arrays._replace(
+        joint_stiffness=k_joint, joint_half_width=0.0, joint_offset=0.0, gravity=0.0, aero_on=0.0
+    )
+    nd = model.layout.n_dof
+    y0 = np.zeros(model.layout.n_state)
+    mass, _ = mass_matrix_and_forces(0.0, y0, 0.0, arrays)
+    stiff = np.empty((nd, nd))
+    for k in range(nd):
+        y = y0.astype(complex)
+        y[k] += 1j * COMPLEX_STEP
+        stiff[:, k] = -mass_matrix_and_forces(0.0, y, 0.0, arrays)[1].imag / COMPLEX_STEP
+    keep = slice(1, nd)  # drop the axial coordinate X
+    w2, shapes = sla.eigh(0.5 * (stiff + stiff.T)[keep, keep], mass[keep, keep])
+    return np.sqrt(np.clip(w2, 0.0, None)), shapes
+
+
+def reference_state(model: Model, speed: float) -> np.ndarray:
+    """The straight-flight state about which the vehicle is linearised."""
+    y = np.zeros(model.layout.n_state)
+    y[model.layout.rate(model.layout.X)] = speed
+    return y
+
+
+def full_jacobian(arrays, y0: np.ndarray, thrust_on: float = 0.0) -> np.ndarray:
+    """Complex-step Jacobian ``d rhs / d y`` of the full first-order system."""
+    n = y0.size
+    jac = np.empty((n, n))
+    for k in range(n):
+        y = y0.astype(complex)
+        y[k] += 1j * COMPLEX_STEP
+        jac[:, k] = rhs(0.0, y, thrust_on, arrays).imag / COMPLEX_STEP
+    return jac
+
+
+def linearize(
+    model: Model,
+    speed: float,
+    *,
+    joint_stiffness: float | None = None,
+    gravity: bool = False,
+    thrust: bool = False,
+) -> LinearSystem:
+    """Linear system of the vehicle in straight flight at ``speed`` [m/s].
+
+    ``joint_stiffness`` defaults to the case's K (the joint in contact); pass 0 for the
+    slack joint. Gravity and thrust are off unless asked for.
+    """
+    if speed < 0.0:
+        raise ValueError(f"speed must be >= 0 m/s, got {speed}")
+    lay = model.layout
+    k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
+    if k_joint < 0.0:
+        raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
+    arrays = model.arrays._replace(
+        joint_stiffness=k_joint,
+        joint_half_width=0.0,
+        joint_offset=0.0,
+        gravity=model.arrays.gravity if gravity else 0.0,
+    )
+    jac = full_jacobian(arrays, reference_state(model, speed), 1.0 if thrust else 0.0)
+    nd = lay.n_dof
+    names = lay.coordinate_names()
+    positions = list(range(2, nd))  # theta1, theta2, eta...
+    rates = [nd + 1] + [nd + i for i in positions]  # Y_dot, theta rates, eta rates
+    keep = positions + rates
+    a_red = jac[np.ix_(keep, keep)]
+    state_names = (
+        [names[i] for i in positions] + ["Y_rate"] + [f"{names[i]}_rate" for i in positions]
+    )
+    removed = speed > 0.0 and not gravity
+    if removed:
+        a_red, state_names = _remove_flight_path(a_red, state_names, speed, len(positions))
+    return LinearSystem(
+        speed=float(speed),
+        matrix=a_red,
+        state_names=tuple(state_names),
+        joint_stiffness=k_joint,
+        flight_path_removed=removed,
+    )
+
+
+def _remove_flight_path(a_red, names, speed, n_pos):
+    """Change (theta_j, Y_dot) to (a_j = theta_j - gamma, gamma = Y_dot / U); drop gamma."""
+    n = a_red.shape[0]
+    i_th1, i_th2, i_ydot = 0, 1, n_pos
+    transform = np.eye(n)  # old = T @ new, new = (a1, a2, eta, gamma, rates)
+    transform[i_th1, i_ydot] = 1.0
+    transform[i_th2, i_ydot] = 1.0
+    transform[i_ydot, i_ydot] = speed
+    a_new = np.linalg.solve(transform, a_red @ transform)
+    column = a_new[:, i_ydot]
+    scale = np.abs(a_new).max()
+    if np.abs(column).max() > 1e-9 * scale:
+        raise RuntimeError("flight-path direction is not a zero root; cannot remove it")
+    keep = [i for i in range(n) if i != i_ydot]
+    new_names = ["alpha1", "alpha2", *names[2:n_pos], *names[n_pos + 1 :]]
+    return a_new[np.ix_(keep, keep)], new_names
