@@ -155,6 +155,11 @@ def cmd_stability(args) -> int:
             crit = result.first(kind)
             if crit is None:
                 print(f"  {kind:<10}  none in range")
+            elif crit.below_range:
+                print(
+                    f"  {kind:<10}  unstable already at {crit.speed:g} m/s, the lowest speed "
+                    "swept (a real root > 0)"
+                )
             else:
                 extra = (
                     f", {crit.frequency:.2f} rad/s ({crit.branch_label})"

@@ -75,6 +75,9 @@ class CriticalSpeed:
     speed: float
     frequency: float  # rad/s (0 for divergence)
     branch_label: str = ""
+    #: True when the vehicle is already unstable at the lowest swept speed above zero, so the
+    #: onset lies below it (``speed`` is then that lowest speed)
+    below_range: bool = False
 
 
 @dataclass(frozen=True)
@@ -199,6 +202,10 @@ def critical_speeds(model: Model, sweep: EigenSweep, *, gravity=False, thrust=Fa
     found: list[CriticalSpeed] = []
     positive = speeds > 0
     u = speeds[positive]
+    lowest = np.linalg.eigvals(linearize(model, u[0], **kw).matrix)
+    real = lowest[np.abs(lowest.imag) <= REAL_TOL * np.maximum(np.abs(lowest), 1.0)].real
+    if real.size and real.max() > 1e-6 * max(np.abs(lowest).max(), 1.0):
+        found.append(CriticalSpeed("divergence", float(u[0]), 0.0, "", below_range=True))
     dets = np.array([_signed_det(model, s, kw) for s in u])
     for k in range(u.size - 1):
         if dets[k] == 0.0 or np.sign(dets[k]) == np.sign(dets[k + 1]):

@@ -113,7 +113,8 @@ def test_stability_command(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert "joint contact" in printed and "joint slack" in printed
     assert "divergence  2475.00 m/s" in printed
-    assert "none in range" in printed  # flutter, and divergence with the slack joint
+    assert "none in range" in printed  # flutter
+    assert "unstable already at 50 m/s" in printed  # the slack joint
     for name in (
         "stability_contact.nc",
         "stability_slack.nc",

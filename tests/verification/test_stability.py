@@ -149,10 +149,15 @@ def test_branches_are_continuous():
     assert {"rigid pitch", "joint", "bending 1", "bending 2"} <= set(sweep.labels)
 
 
-def test_slack_joint_has_no_divergence_in_range():
-    """With K = 0 (joint slack) the paper vehicle shows no divergence below 4000 m/s."""
+def test_slack_joint_diverges_at_any_speed():
+    """With K = 0 (joint slack) the forward section, its nose lift ahead of the free hinge,
+    is statically unstable at every speed: a positive real root from the lowest speed on,
+    reported as an onset below the swept range (not as 'none')."""
     result = stability(make_model(2), np.arange(10.0, 4001.0, 20.0), joint_stiffness=0.0)
-    assert result.first("divergence") is None
+    crit = result.first("divergence")
+    assert crit is not None and crit.below_range and crit.speed == 10.0
+    real = result.sweep.eigenvalues.real.max(axis=1)
+    assert np.all(real > 0)
 
 
 @pytest.mark.parametrize("text", ["0:100", "5:1:1", "0:10:-1", "a,b", "3,2"])
