@@ -31,6 +31,8 @@ from pydantic import (
 )
 
 SCHEMA_VERSION = 1
+#: Upper bound of max_time * sample_rate (about 1 GB of samples for 24 states).
+MAX_SAMPLES = 5_000_000
 
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -83,7 +85,7 @@ class Section(_Strict):
         description="L_alpha(x): normal-force-coefficient slope per unit length "
         "[1/(m rad)] referred to the reference area"
     )
-    n_modes: int = Field(ge=0, le=8, description="number of cantilever bending modes")
+    n_modes: int = Field(ge=0, le=8, strict=True, description="number of cantilever modes")
     modal_damping_ratio: NonNegativeFloat = Field(default=0.0, lt=1.0)
     n_elements: int = Field(
         default=60, ge=4, le=400, description="finite elements for tabulated sections"
@@ -102,6 +104,11 @@ class Section(_Strict):
                 )
             if field != "lift_slope" and min(table.value) <= 0.0:
                 raise ValueError(f"{field}.value must be > 0 everywhere")
+        if not self.is_uniform and self.n_modes > self.n_elements // 2:
+            raise ValueError(
+                f"n_modes ({self.n_modes}) needs n_elements >= {2 * self.n_modes} for a "
+                f"tabulated section; got n_elements = {self.n_elements}"
+            )
         return self
 
     @property
@@ -183,7 +190,7 @@ class Thrust(_Strict):
 class Initial(_Strict):
     """Initial state at t = 0."""
 
-    speed: NonNegativeFloat = Field(description="speed of the joint [m/s]")
+    speed: NonNegativeFloat = Field(le=2.0e4, description="speed of the joint [m/s]")
     launch_angle_deg: FiniteFloat = Field(ge=-90.0, le=90.0, description="flight path angle")
     pitch_deg: FiniteFloat | None = Field(
         default=None, ge=-180.0, le=180.0, description="theta1; defaults to the launch angle"
@@ -225,6 +232,16 @@ class Solver(_Strict):
         default=0.1, le=1.0, description="|tip deflection| / length that stops the run"
     )
     max_switches: int = Field(default=100_000, ge=1, description="joint contact switches")
+
+    @model_validator(mode="after")
+    def _bounded_output(self) -> Solver:
+        samples = self.max_time * self.sample_rate
+        if samples > MAX_SAMPLES:
+            raise ValueError(
+                f"max_time * sample_rate = {samples:.3g} samples exceeds {MAX_SAMPLES:.0e}; "
+                "lower sample_rate or max_time"
+            )
+        return self
 
     @model_validator(mode="after")
     def _method_fits_backend(self) -> Solver:

@@ -19,9 +19,6 @@ from numba import njit
 
 LOWER, SLACK, UPPER = -1, 0, 1
 
-#: Tolerance [rad] within which a joint angle counts as lying on a region boundary.
-BOUNDARY_TOL = 1e-12
-
 
 @njit(cache=True)
 def joint_moment(delta, half_width, stiffness):
@@ -51,7 +48,7 @@ def region_of(delta: float, delta_rate: float, half_width: float) -> int:
     if half_width == 0.0:
         return SLACK
     for level, region in ((half_width, UPPER), (-half_width, LOWER)):
-        if abs(delta - level) <= BOUNDARY_TOL:
+        if delta == level:
             inward = -1.0 if region == UPPER else 1.0
             return SLACK if delta_rate * inward > 0.0 else region
     if delta > half_width:

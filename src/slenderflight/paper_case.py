@@ -15,8 +15,9 @@ Not stated, reconstructed here (reasoning in ``docs/lift_distribution.md``):
   normal-force slope follows Barrowman's fin formula;
 * sea-level ISA density 1.225 kg/m^3, constant.
 
-``LIFT_SCALE`` is the single calibration factor that a later calibration against the paper's
-divergence speed may set; it multiplies the whole distribution and is 1 here.
+``LIFT_SCALE`` is the single calibration factor: it multiplies the whole distribution and is
+set so that two modes per section give the paper's divergence speed, 2475 m/s
+(``docs/lift_distribution.md``).
 """
 
 from __future__ import annotations
@@ -145,5 +146,8 @@ def paper_case_dict(n_modes: int = 2, **lift_options) -> dict:
 
 
 def paper_case(n_modes: int = 2) -> Case:
-    """The built-in example as a validated :class:`Case`."""
-    return Case.model_validate(paper_case_dict(n_modes))
+    """The built-in example as a validated :class:`Case` (``CaseError`` if ``n_modes`` is
+    out of range)."""
+    from slenderflight.io import case_from_dict
+
+    return case_from_dict(paper_case_dict(n_modes), source="(built-in paper case)")

@@ -144,7 +144,7 @@ class Trajectory:
         data["contact_region"] = (
             "time",
             self.region.astype(np.int8),
-            {"description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: +1)"},
+            {"description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0)"},
         )
         summary = self.summary()
         attrs = {k: (v if not isinstance(v, bool) else int(v)) for k, v in summary.items()}

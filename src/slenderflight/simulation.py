@@ -59,13 +59,15 @@ def limit_name(y: np.ndarray, model: Model, limits: np.ndarray) -> str:
     nd = lay.n_dof
     if not np.all(np.isfinite(y)):
         return "non-finite state"
-    ratios = {"joint angle": abs(y[3] - y[2]) / limits[0]}
+    ratios = {"joint angle": abs(y[3] - y[2] - p.joint_offset) / limits[0]}
+    v = y[nd : nd + 2]
     for j in range(2):
         th = y[2 + j]
         e = np.array([math.cos(th), math.sin(th)])
         n = np.array([-math.sin(th), math.cos(th)])
-        v = y[nd : nd + 2]
-        ratios[f"angle of attack of section {j + 1}"] = abs(math.atan2(-(v @ n), v @ e)) / limits[1]
+        if v @ v > 1.0:  # as in validity_margin: no angle of attack below 1 m/s
+            alpha = abs(math.atan2(-(v @ n), v @ e))
+            ratios[f"angle of attack of section {j + 1}"] = alpha / limits[1]
         eta = y[lay.eta(j)]
         tip = abs(float(eta @ p.tip_phi[j, : eta.size]))
         ratios[f"tip deflection of section {j + 1}"] = tip / (limits[2] * p.length[j])
@@ -129,11 +131,17 @@ def simulate(
     times, states = [np.array([0.0])], [y[None, :]]
     events: list[Event] = []
     n_rhs = 0
+    n_switches = 0
     first_step = None
     status, message = Status.MAX_TIME, Status.MAX_TIME.value
     start = _time.perf_counter()
 
-    while True:
+    if compiled.validity_margin(y, p, limits) <= 0.0:
+        what = limit_name(y, model, limits)
+        events.append(Event(0.0, "limit", what))
+        status = Status.LIMIT
+        message = f"{status.value}: {what} already in the initial state (see [solver] max_*)"
+    while status is not Status.LIMIT:
         t_bound = burn if (thrust_on and burn < t_max) else t_max
         watch = boundaries(region, half_width)
         seg = run(
@@ -187,7 +195,8 @@ def simulate(
             # restart with a short first step so that a brief excursion into the new region
             # is resolved by the step sequence rather than stepped over
             first_step = _restart_step(t_bound - t)
-            if _count(events) > opts.max_switches:
+            n_switches += 1
+            if n_switches > opts.max_switches:
                 status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
                 break
             continue
@@ -200,6 +209,8 @@ def simulate(
             region = _region(y, nd, p)
             first_step = _restart_step(t_max - t)
             continue
+        times.append(np.array([t]))  # the end state, also when max_time is off the grid
+        states.append(y[None, :])
         status, message = Status.MAX_TIME, Status.MAX_TIME.value
         break
 
@@ -222,10 +233,6 @@ def simulate(
     )
 
 
-def _count(events: list[Event]) -> int:
-    return sum(1 for e in events if e.kind == "contact")
-
-
 def _region(y: np.ndarray, nd: int, p) -> int:
     return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_half_width)
 
@@ -233,23 +240,3 @@ def _region(y: np.ndarray, nd: int, p) -> int:
 def _restart_step(span: float) -> float | None:
     """First step after a restart: short, but never longer than the remaining span."""
     return min(1e-5, 0.5 * span) if span > 0 else None
-
-
-def _boundary_event(boundary: tuple[float, int, int], offset: float):
-    level, direction, _ = boundary
-
-    def crossing(t_, y_, *args):
-        return y_[3] - y_[2] - offset - level
-
-    crossing.terminal = True
-    crossing.direction = float(direction)
-    return crossing
-
-
-def _on_grid(t: np.ndarray, grid: np.ndarray, t_bound: float) -> np.ndarray:
-    """Mask of integrator output times that are sample-grid points (drops ``t_bound``
-    when it is only a segment end)."""
-    keep = np.ones(t.size, dtype=bool)
-    if t.size and t[-1] == t_bound:
-        keep[-1] = bool(np.isclose(grid, t_bound, rtol=0.0, atol=1e-12).any())
-    return keep

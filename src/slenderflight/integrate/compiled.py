@@ -5,8 +5,10 @@ Hairer, Norsett & Wanner (1993), Sec. II.10 (the same rules as SciPy's ``DOP853`
 safety 0.9, factor limits 0.2 and 10, exponent -1/8). The 7th-order dense output costs three
 extra right-hand-side evaluations and is built only for steps that hold a sample time or an
 event sign change. Events are located on the dense output by the Illinois variant of
-regula falsi to a time tolerance of a few ulps; the located state is taken on the far side of
-the boundary, so a restarted segment starts strictly inside its new region.
+regula falsi to a time tolerance of a few ulps (the bracket end past the crossing); the
+restart state is the dense output at that time, within round-off of the boundary (on either
+side: the right-hand side applies the exact joint law, and the watched crossing directions
+make a restart on the boundary safe).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0
-MAX_APOGEES = 8
+MAX_APOGEES = 64  # per call; a flight has one apogee, a bouncing one a few
 
 
 @njit(cache=True)
@@ -123,7 +125,9 @@ def _interpolate(big_f, y_old, x):
 
 @njit(cache=True)
 def validity_margin(y, p, limits):
-    """``1 - max(|joint angle| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``.
+    """``1 - max(|delta| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``, where
+    ``delta`` is the joint deflection from its neutral (offset) angle and ``alpha_j`` is taken
+    only while the joint moves faster than 1 m/s.
 
     Negative outside the limits and -1 for a non-finite state.
     """
@@ -131,7 +135,7 @@ def validity_margin(y, p, limits):
         if not math.isfinite(y[i]):
             return -1.0
     nd = y.size // 2
-    worst = abs(y[3] - y[2]) / limits[0]
+    worst = abs(y[3] - y[2] - p.joint_offset) / limits[0]
     vx = y[nd]
     vy = y[nd + 1]
     off = 4
@@ -163,7 +167,12 @@ def _events(y, p, limits, levels, offset):
 
 
 @njit(cache=True)
-def _crossed(g0, g1, direction):
+def _crossed(e, g0, g1, direction):
+    """Sign change of event ``e`` over a step in its direction. A boundary event that starts
+    exactly on zero (a restart) does not count; the ground does (launch from the ground
+    downwards is an impact at once)."""
+    if e == GROUND:
+        return g0 >= 0.0 and g1 < 0.0
     if direction > 0:
         return g0 < 0.0 and g1 >= 0.0
     return g0 > 0.0 and g1 <= 0.0
@@ -171,9 +180,16 @@ def _crossed(g0, g1, direction):
 
 @njit(cache=True)
 def _locate(e, big_f, y_old, g0, g1, h, t, p, limits, levels, offset):
-    """Fraction of the step where event ``e`` crosses (Illinois), on the far side."""
+    """Fraction of the step where event ``e`` crosses (Illinois), on the far side.
+
+    The bracket ``[lo, hi]`` keeps ``lo`` strictly on the starting side (the sign of ``g0``)
+    and ``hi`` on the far side or on zero, so the returned ``hi`` is never before the crossing.
+    """
+    if g0 == 0.0:
+        return 0.0
     lo, flo = 0.0, g0
     hi, fhi = 1.0, g1
+    near_positive = g0 > 0.0
     side = 0
     tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
     for _ in range(200):
@@ -183,7 +199,7 @@ def _locate(e, big_f, y_old, g0, g1, h, t, p, limits, levels, offset):
         if not (lo < x < hi):
             x = 0.5 * (lo + hi)
         fx = _events(_interpolate(big_f, y_old, x), p, limits, levels, offset)[e]
-        if fx == 0.0 or (fx > 0.0) == (fhi > 0.0):
+        if fx == 0.0 or (fx > 0.0) != near_positive:
             hi, fhi = x, fx
             if side == -1:
                 flo *= 0.5
@@ -294,7 +310,7 @@ def integrate_segment(
         g_new = _events(y_new, p, limits, levels, offset)
         crossing = False
         for e in range(n_ev):
-            if _crossed(g_old[e], g_new[e], direction[e]):
+            if _crossed(e, g_old[e], g_new[e], direction[e]):
                 crossing = True
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         big_f = np.empty((0, 0))
@@ -305,13 +321,13 @@ def integrate_segment(
         hit = -1
         if crossing:
             for e in range(n_ev):
-                if e == APOGEE or not _crossed(g_old[e], g_new[e], direction[e]):
+                if e == APOGEE or not _crossed(e, g_old[e], g_new[e], direction[e]):
                     continue
                 x = _locate(e, big_f, y, g_old[e], g_new[e], h_step, t, p, limits, levels, offset)
                 t_e = t + x * h_step
                 if t_e < t_hit:
                     t_hit, hit = t_e, e
-            if _crossed(g_old[APOGEE], g_new[APOGEE], direction[APOGEE]):
+            if _crossed(APOGEE, g_old[APOGEE], g_new[APOGEE], direction[APOGEE]):
                 x = _locate(
                     APOGEE,
                     big_f,

@@ -1,0 +1,93 @@
+"""Edge cases of the flight loop and inputs that must fail early and clearly."""
+
+from __future__ import annotations
+
+import pytest
+
+import slenderflight as sf
+from slenderflight.cli import main
+from slenderflight.paper_case import paper_case_dict
+
+from conftest import make_model
+
+
+@pytest.mark.parametrize("backend", ["compiled", "scipy"])
+def test_downward_launch_from_ground_is_an_immediate_impact(backend):
+    """Launched downwards from altitude 0: impact at t = 0, not a flight underground."""
+    model = make_model(
+        0, thrust={"force": 0.0}, initial={"speed": 100.0, "launch_angle_deg": -10.0}
+    )
+    traj = sf.simulate(model, backend=backend, max_time=2.0)
+    assert traj.status is sf.Status.IMPACT
+    assert traj.t[-1] == pytest.approx(0.0, abs=1e-9)
+    assert traj.y[:, 1].min() > -1e-6
+
+
+def test_state_beyond_limits_at_start_stops_at_once():
+    """An initial joint angle beyond max_joint_angle_deg: status 'limit' at t = 0."""
+    model = make_model(
+        0, initial={"speed": 100.0, "launch_angle_deg": 30.0, "joint_angle_deg": 40.0}
+    )
+    traj = sf.simulate(model, max_time=1.0)
+    assert traj.status is sf.Status.LIMIT
+    assert "initial state" in traj.message  # joint angle and alpha2 are both 40 deg here
+    assert traj.t[-1] == 0.0
+
+
+def test_end_state_kept_when_max_time_is_off_the_sample_grid():
+    """max_time = 1.0025 s with 100 Hz output: the summary reports the state at 1.0025 s."""
+    model = make_model(0, thrust={"force": 0.0})
+    traj = sf.simulate(model, max_time=1.0025)
+    assert traj.summary()["flight_time_s"] == pytest.approx(1.0025)
+    short = sf.simulate(model, max_time=0.003)
+    assert short.summary()["flight_time_s"] == pytest.approx(0.003)
+    assert short.summary()["range_m"] > 0.0
+
+
+def test_joint_limit_measured_from_the_offset():
+    """With a 40 deg offset and the joint sitting on it, the joint-angle limit does not fire."""
+    model = make_model(
+        0,
+        joint={"offset_deg": 40.0, "freeplay_total_deg": 0.0},
+        thrust={"force": 0.0},
+        initial={"speed": 100.0, "launch_angle_deg": 30.0, "joint_angle_deg": 40.0},
+        aerodynamics={"enabled": False},
+    )
+    traj = sf.simulate(model, max_time=0.2)
+    assert traj.status is sf.Status.MAX_TIME
+
+
+def test_tabulated_section_needs_enough_elements():
+    """n_modes beyond what n_elements resolves is a case error, not a traceback."""
+    d = paper_case_dict(2)
+    d["sections"][0]["mass_per_length"] = {"x": [0.0, 2.5], "value": [12.0, 8.0]}
+    d["sections"][0]["n_elements"] = 4
+    d["sections"][0]["n_modes"] = 6
+    with pytest.raises(sf.CaseError, match="needs n_elements"):
+        sf.case_from_dict(d)
+
+
+def test_output_size_is_bounded():
+    """max_time x sample_rate is bounded with a message naming both."""
+    d = paper_case_dict(2)
+    d["solver"].update(max_time=1e9, sample_rate=1000.0)
+    with pytest.raises(sf.CaseError, match="max_time \\* sample_rate"):
+        sf.case_from_dict(d)
+
+
+def test_speed_and_mode_count_types():
+    """Absurd speeds and non-integer mode counts are rejected."""
+    d = paper_case_dict(2)
+    d["initial"]["speed"] = 1e155
+    with pytest.raises(sf.CaseError, match="initial.speed"):
+        sf.case_from_dict(d)
+    d = paper_case_dict(2)
+    d["sections"][1]["n_modes"] = True
+    with pytest.raises(sf.CaseError, match="sections.1.n_modes"):
+        sf.case_from_dict(d)
+
+
+def test_example_with_bad_mode_count_exits_2(tmp_path, capsys):
+    """`slenderflight example --modes 9` is a clear error (exit 2)."""
+    assert main(["example", "--modes", "9", "-o", str(tmp_path / "x.toml")]) == 2
+    assert "n_modes" in capsys.readouterr().err
