@@ -39,11 +39,9 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
     nd = 4 + n0 + p.n_modes[1]
     q = y[:nd]
     qd = y[nd:]
-    # ``+ 0 * y[0]`` gives the arrays the state's dtype (float, or complex for the complex
-    # step); ``dtype=y.dtype`` would not box back to Python in Numba
-    zero = 0.0 * y[0]
-    mass = np.zeros((nd, nd)) + zero
-    f = np.zeros(nd) + zero
+    # the state's dtype: float, or complex for the complex-step linearisation
+    mass = np.zeros((nd, nd), dtype=y.dtype)
+    f = np.zeros(nd, dtype=y.dtype)
     vx = qd[0]
     vy = qd[1]
     g = p.gravity
