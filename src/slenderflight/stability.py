@@ -54,6 +54,7 @@ class EigenSweep:
             "speed": ("speed", self.speeds, {"units": "m/s"}),
             "branch": np.arange(self.eigenvalues.shape[1]),
             "label": ("branch", list(self.labels)),
+            "state": ("state", list(self.state_names)),
         }
         return xr.Dataset(
             {
@@ -61,6 +62,8 @@ class EigenSweep:
                 "imag": (("speed", "branch"), self.eigenvalues.imag, {"units": "rad/s"}),
                 "frequency": (("speed", "branch"), self.frequencies, {"units": "rad/s"}),
                 "damping_ratio": (("speed", "branch"), self.damping_ratios),
+                "shape_real": (("speed", "branch", "state"), self.shapes.real),
+                "shape_imag": (("speed", "branch", "state"), self.shapes.imag),
             },
             coords=coords,
             attrs={"joint_stiffness": self.joint_stiffness},
@@ -187,32 +190,35 @@ def eigen_sweep(
     )
 
 
-def _signed_det(model, speed, kw) -> float:
-    """Sign-preserving, scale-compressed determinant of A(U) (the product of its roots)."""
-    matrix = linearize(model, speed, **kw).matrix
+def _signed_det(matrix: np.ndarray) -> float:
+    """Sign-preserving, scale-compressed determinant (the product of the roots)."""
     sign, logdet = np.linalg.slogdet(matrix)
-    n = matrix.shape[0]
-    return float(sign * np.exp(logdet / n)) if np.isfinite(logdet) else 0.0
+    return float(sign * np.exp(logdet / matrix.shape[0])) if np.isfinite(logdet) else 0.0
 
 
 def critical_speeds(model: Model, sweep: EigenSweep, *, gravity=False, thrust=False):
     """Divergence and flutter onsets within the sweep's range, refined to 0.01 m/s."""
     kw = {"joint_stiffness": sweep.joint_stiffness, "gravity": gravity, "thrust": thrust}
+    return locate_critical(sweep, lambda s: linearize(model, s, **kw).matrix)
+
+
+def locate_critical(sweep: EigenSweep, matrix_at) -> tuple[CriticalSpeed, ...]:
+    """Critical speeds from a tracked sweep and the system matrix as a function of speed."""
     speeds = sweep.speeds
     found: list[CriticalSpeed] = []
     positive = speeds > 0
     u = speeds[positive]
-    lowest = np.linalg.eigvals(linearize(model, u[0], **kw).matrix)
+    lowest = np.linalg.eigvals(matrix_at(u[0]))
     real = lowest[np.abs(lowest.imag) <= REAL_TOL * np.maximum(np.abs(lowest), 1.0)].real
     if real.size and real.max() > 1e-6 * max(np.abs(lowest).max(), 1.0):
         found.append(CriticalSpeed("divergence", float(u[0]), 0.0, "", below_range=True))
-    dets = np.array([_signed_det(model, s, kw) for s in u])
+    dets = np.array([_signed_det(matrix_at(s)) for s in u])
     for k in range(u.size - 1):
         if dets[k] == 0.0 or np.sign(dets[k]) == np.sign(dets[k + 1]):
             continue
-        root = brentq(lambda s: _signed_det(model, s, kw), u[k], u[k + 1], xtol=SPEED_TOL / 10)
-        # a real root crossing zero: divergence if a real branch becomes positive
-        vals = np.linalg.eigvals(linearize(model, root + SPEED_TOL, **kw).matrix)
+        root = brentq(lambda s: _signed_det(matrix_at(s)), u[k], u[k + 1], xtol=SPEED_TOL / 10)
+        # a real root crossing zero: divergence if a real root becomes positive
+        vals = np.linalg.eigvals(matrix_at(root + SPEED_TOL))
         real = vals[np.abs(vals.imag) <= REAL_TOL * np.maximum(np.abs(vals), 1.0)]
         kind = "divergence" if real.size and real.real.max() > 0 else "restabilisation"
         found.append(CriticalSpeed(kind, float(root), 0.0))
@@ -228,11 +234,11 @@ def critical_speeds(model: Model, sweep: EigenSweep, *, gravity=False, thrust=Fa
                 def real_part(s, k=k, branch=branch):
                     frac = (s - u[k]) / (u[k + 1] - u[k])
                     guess = branch[k] + frac * (branch[k + 1] - branch[k])
-                    vals = np.linalg.eigvals(linearize(model, s, **kw).matrix)
+                    vals = np.linalg.eigvals(matrix_at(s))
                     return vals[np.argmin(np.abs(vals - guess))].real
 
                 root = brentq(real_part, u[k], u[k + 1], xtol=SPEED_TOL / 10)
-                vals = np.linalg.eigvals(linearize(model, root, **kw).matrix)
+                vals = np.linalg.eigvals(matrix_at(root))
                 freq = abs(vals[np.argmin(np.abs(vals - branch[k]))].imag)
                 found.append(CriticalSpeed("flutter", float(root), float(freq), sweep.labels[b]))
     return tuple(sorted(found, key=lambda c: c.speed))

@@ -165,3 +165,31 @@ def test_bad_speed_grid(text):
     """Malformed speed grids give a clear message."""
     with pytest.raises(ValueError, match="speeds"):
         parse_speeds(text)
+
+
+def test_flutter_and_divergence_locator_on_a_known_system():
+    """The locator on a synthetic system with known onsets: a pair (U - 1234.5) / 100 +- 40i
+    (flutter at 1234.5 m/s, 40 rad/s) and a real root (U - 2222.2) / 50 (divergence)."""
+    from slenderflight.stability import EigenSweep, locate_critical
+
+    def matrix_at(u):
+        a = (u - 1234.5) / 100.0
+        return np.array([[a, -40.0, 0.0], [40.0, a, 0.0], [0.0, 0.0, (u - 2222.2) / 50.0]])
+
+    speeds = np.arange(10.0, 3001.0, 10.0)
+    vals = []
+    for u in speeds:
+        lam = np.linalg.eigvals(matrix_at(u))
+        vals.append(sorted(lam, key=lambda z: (abs(z.imag) < 1e-12, z.imag)))
+    sweep = EigenSweep(
+        speeds=speeds,
+        eigenvalues=np.array(vals),
+        shapes=np.zeros((speeds.size, 3, 3), complex),
+        state_names=("a", "b", "c"),
+        labels=("pair-", "pair+", "real"),
+        joint_stiffness=0.0,
+    )
+    found = {c.kind: c for c in locate_critical(sweep, matrix_at)}
+    assert found["flutter"].speed == pytest.approx(1234.5, abs=0.01)
+    assert found["flutter"].frequency == pytest.approx(40.0, rel=1e-9)
+    assert found["divergence"].speed == pytest.approx(2222.2, abs=0.01)
