@@ -11,8 +11,8 @@ again a straight flight: the direction ``theta1 = theta2 = gamma``, ``Y_dot = U 
 exact zero root. For ``U > 0`` the coordinates are changed to
 ``a_j = theta_j - gamma`` and ``gamma = Y_dot / U``; gamma's column is then zero and it is
 removed, which leaves the system of the angles of attack ``a_j``, the modal coordinates and
-the rates, whose eigenvalues are those of the vehicle less that trivial root. With gravity on
-(or at ``U = 0``) the lateral velocity ``Y_dot`` is kept as a state instead.
+the rates, whose eigenvalues are those of the vehicle less that trivial root. With gravity or
+thrust on (or at ``U = 0``) the lateral velocity ``Y_dot`` is kept as a state instead.
 
 The freeplay joint has no single linearisation: :func:`linearize` takes the joint stiffness
 to use (0 for the slack joint, K for the joint in contact) and always a linear law.
@@ -125,7 +125,7 @@ def linearize(
     state_names = (
         [names[i] for i in positions] + ["Y_rate"] + [f"{names[i]}_rate" for i in positions]
     )
-    removed = speed > 0.0 and not gravity
+    removed = speed > 0.0 and not gravity and not thrust
     if removed:
         a_red, state_names = _remove_flight_path(a_red, state_names, speed, len(positions))
     return LinearSystem(

@@ -193,3 +193,17 @@ def test_flutter_and_divergence_locator_on_a_known_system():
     assert found["flutter"].speed == pytest.approx(1234.5, abs=0.01)
     assert found["flutter"].frequency == pytest.approx(40.0, rel=1e-9)
     assert found["divergence"].speed == pytest.approx(2222.2, abs=0.01)
+
+
+def test_gravity_and_thrust_are_selectable():
+    """With gravity the flight-path root is no longer exact: Y_rate stays a state; thrust adds
+    its follower terms. Both change the matrix and keep it finite."""
+    model = make_model(2, joint={"freeplay_total_deg": 0.0})
+    base = linearize(model, 800.0)
+    grav = linearize(model, 800.0, gravity=True)
+    thr = linearize(model, 800.0, thrust=True)
+    assert base.flight_path_removed and not grav.flight_path_removed
+    assert "Y_rate" in grav.state_names and "Y_rate" not in base.state_names
+    assert grav.matrix.shape[0] == base.matrix.shape[0] + 1
+    assert np.all(np.isfinite(grav.matrix)) and np.all(np.isfinite(thr.matrix))
+    assert np.abs(thr.matrix - base.matrix).max() > 1e-6
