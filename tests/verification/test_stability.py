@@ -201,9 +201,10 @@ def test_gravity_and_thrust_are_selectable():
     model = make_model(2, joint={"freeplay_total_deg": 0.0})
     base = linearize(model, 800.0)
     grav = linearize(model, 800.0, gravity=True)
-    thr = linearize(model, 800.0, thrust=True)
+    thr = linearize(model, 800.0, thrust=True, gravity=True)
     assert base.flight_path_removed and not grav.flight_path_removed
     assert "Y_rate" in grav.state_names and "Y_rate" not in base.state_names
     assert grav.matrix.shape[0] == base.matrix.shape[0] + 1
     assert np.all(np.isfinite(grav.matrix)) and np.all(np.isfinite(thr.matrix))
-    assert np.abs(thr.matrix - base.matrix).max() > 1e-6
+    assert thr.state_names == grav.state_names
+    assert np.abs(thr.matrix - grav.matrix).max() > 1e-6
