@@ -10,12 +10,15 @@ from slenderflight.cli import build_parser
 README = Path(__file__).resolve().parents[2] / "README.md"
 
 
-def test_python_example_runs(capsys):
-    """The README's Python block executes as written and prints a status and a range."""
-    block = re.search(r"```python\n(.*?)```", README.read_text(), re.S).group(1)
-    exec(compile(block, "README.md", "exec"), {})
+def test_python_examples_run(capsys):
+    """The README's Python blocks execute as written (flight, then stability)."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
+    assert len(blocks) >= 2
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), {})
     printed = capsys.readouterr().out
     assert "Status." in printed
+    assert "2475.0" in printed
 
 
 def test_documented_commands_exist():
