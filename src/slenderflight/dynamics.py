@@ -82,14 +82,12 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
             p_etad += p.lift_phi[j, i] * edi
             q_etad += p.lift_x_phi[j, i] * edi
             for m in range(n):
-                e_m_e += ei * p.modal_mass[j, i, m] * q[off + m]
                 e_m_ed += ei * p.modal_mass[j, i, m] * qd[off + m]
         # mass matrix (Eq. M1)
         mass[0, k] = -sg * gm * s - ie * c
         mass[1, k] = sg * gm * c - ie * s
         mass[k, 0] = mass[0, k]
         mass[k, 1] = mass[1, k]
-        mass[k, k] = p.second_moment[j] + e_m_e
         for i in range(n):
             a = off + i
             mass[0, a] = -s * p.modal_inertia[j, i]
@@ -131,11 +129,13 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
                 u_eta += p.lift_phi_slope[j, i, m] * q[off + m]
                 t_etad += p.lift_phi_phi[j, i, m] * qd[off + m]
                 k_eta += p.modal_stiff[j, i, m] * q[off + m] + p.modal_damp[j, i, m] * qd[off + m]
+            e_m_e += q[a] * m_eta
             f[a] += thd * thd * m_eta - k_eta - g * c * p.modal_inertia[j, i]
             f[a] += qs * (
                 uu * sg * u_eta
                 - u_ax * (v_n * p.lift_phi[j, i] + sg * thd * p.lift_x_phi[j, i] + t_etad)
             )
+        mass[k, k] = p.second_moment[j] + e_m_e  # I_o + eta' M eta, summed in the modal loop
         off += n
     # zero-lift drag at the joint, against the joint velocity
     if p.drag_coefficient > 0.0:

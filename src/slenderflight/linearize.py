@@ -40,11 +40,6 @@ class LinearSystem:
     joint_stiffness: float
     flight_path_removed: bool
 
-    @property
-    def n_positions(self) -> int:
-        """Number of displacement-like states (the first half, or all but the rates)."""
-        return sum(1 for n in self.state_names if not n.endswith("_rate"))
-
 
 def structural_modes(model: Model, joint_stiffness: float | None = None):
     """Free-free natural frequencies [rad/s] and mode shapes of the structure at rest.
