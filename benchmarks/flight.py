@@ -1,36 +1,99 @@
-"""Flight integration speed: compiled DOP853 loop versus SciPy's solve_ivp on the same model.
+"""Flight integration speed: slenderflight's compiled loop against the naive baseline.
 
-Run: ``python benchmarks/flight.py [--span 5] [--repeats 3] [--modes 1 2 3]``
+Run: ``python benchmarks/flight.py`` (about 10 minutes on 2 cores; ``--help`` for options).
 
-For each mode count, on the paper case's first ``span`` seconds (burn, freeplay contacts
-included; the same span for every option), in one process:
+In one process and on the same case (the paper example, first ``--span`` seconds: burn and
+freeplay contacts included, the same span for every option), for each mode count:
 
-* ``scipy``    - ``solve_ivp(method="DOP853")`` calling the Numba right-hand side,
-* ``compiled`` - slenderflight's compiled DOP853 loop (the default back-end),
+* ``naive``     - the baseline: plain-NumPy right-hand side (``benchmarks/naive_rhs.py``,
+  the same equations) with ``solve_ivp(DOP853)`` and the same events and restarts;
+* ``scipy``     - ``solve_ivp(DOP853)`` calling the package's Numba right-hand side;
+* ``radau``     - ``solve_ivp(Radau)`` (implicit, L-stable) on the Numba right-hand side,
+  finite-difference Jacobian: how many steps an implicit method needs here;
+* ``compiled``  - slenderflight's default: DOP853, step control, dense output, events and
+  restarts all in one Numba loop.
 
-each at the case's tolerance; prints the median wall time of ``repeats`` runs, its ratio to
-the SciPy run, the right-hand-side evaluations, and the error in downrange position at the
-end of the span against a tight-tolerance (rtol 1e-11) compiled reference. Then the full
-example flight with the compiled loop. Compilation happens in a warm-up run that is not
-timed. The naive NumPy-right-hand-side baseline and the implicit/exponential integrators of
-the speed issue are not here yet.
+Printed per option: median wall time, ratio to the baseline, right-hand-side evaluations,
+wall time over the explicit floor, and the error of the downrange position at the end of
+the span against a tight-tolerance reference (compiled, rtol 1e-11). The *explicit floor*
+is the fewest evaluations the explicit stability limit allows (DOP853's imaginary-axis
+stability bound, computed from its tableau, against the highest structural frequency, 12
+evaluations per step) times the cost of one evaluation inside compiled code.
+
+Then: full-flight wall times of the compiled loop, peak memory of a 130 s flight sampled at
+1 kHz (separate processes), and sweep throughput on 1 and 2 worker processes. The last line
+reads ``speedup at 3 modes vs baseline: N x``.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import math
 import platform
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 import slenderflight as sf
+from slenderflight.dynamics import rhs
+from slenderflight.integrate.dop853_tables import N_STAGES, A, B
+from slenderflight.linearize import structural_modes
+from slenderflight.simulation import initial_state
+from slenderflight.sweep import FlightJob, run_flights
+
+_spec = importlib.util.spec_from_file_location(
+    "naive_rhs", Path(__file__).resolve().parent / "naive_rhs.py"
+)
+_naive = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_naive)
+naive_rhs = _naive.naive_rhs
+
+OPTIONS = {
+    "naive": {"backend": "scipy", "rhs_function": naive_rhs},
+    "scipy": {"backend": "scipy"},
+    "radau": {"backend": "scipy", "method": "Radau"},
+    "compiled": {"backend": "compiled"},
+}
+
+
+def dop853_imaginary_stability() -> float:
+    """Largest ``y`` with ``|R(i y')| <= 1`` for all ``0 <= y' <= y`` (DOP853 tableau)."""
+    a, b = A[:N_STAGES, :N_STAGES], B[:N_STAGES]
+    eye, ones = np.eye(N_STAGES), np.ones(N_STAGES)
+    for y in np.arange(0.001, 10.0, 0.001):
+        z = 1j * y
+        if abs(1.0 + z * b @ np.linalg.solve(eye - z * a, ones)) > 1.0 + 1e-12:
+            return float(y - 0.001)
+    return 10.0
+
+
+@njit(cache=True)
+def _rhs_loop(y, p, count):
+    acc = 0.0
+    for _ in range(count):
+        acc += rhs(0.0, y, 1.0, p)[-1]
+    return acc
+
+
+def compiled_rhs_cost(model) -> float:
+    """Seconds per right-hand-side evaluation inside compiled code."""
+    y = initial_state(model)
+    _rhs_loop(y, model.arrays, 10)
+    count = 200_000
+    start = time.perf_counter()
+    _rhs_loop(y, model.arrays, count)
+    return (time.perf_counter() - start) / count
 
 
 def _timed(model, repeats, **kw):
-    times = []
-    traj = None
+    times, traj = [], None
     for _ in range(repeats):
         start = time.perf_counter()
         traj = sf.simulate(model, **kw)
@@ -38,48 +101,139 @@ def _timed(model, repeats, **kw):
     return statistics.median(times), traj
 
 
-def main() -> None:
-    """Run the comparison and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--span", type=float, default=5.0, help="simulated seconds per run")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3])
-    parser.add_argument("--no-full", action="store_true", help="skip the full example flight")
-    args = parser.parse_args()
-    machine = platform.processor() or platform.machine()
-    print(f"machine: {machine}, Python {platform.python_version()}")
-    print(f"span {args.span:g} s of the paper case, median of {args.repeats} runs\n")
-    header = (
-        f"{'modes':>5} {'option':>9} {'wall [s]':>9} {'ratio':>7} {'n_rhs':>10} {'|dX| [m]':>10}"
+def span_table(args) -> dict:
+    """The per-option table over the shortened flight; returns the 3-mode ratios."""
+    stab = dop853_imaginary_stability()
+    print(f"span {args.span:g} s of the paper example, rtol 1e-7 / atol 1e-9 (the default)")
+    print(f"DOP853 imaginary-axis stability bound |h omega| <= {stab:.3f}\n")
+    head = (
+        f"{'modes':>5} {'option':>9} {'wall [s]':>9} {'vs naive':>9} {'n_rhs':>10} "
+        f"{'/ floor':>8} {'|dX| [m]':>10}"
     )
-    print(header)
-    print("-" * len(header))
+    print(head)
+    print("-" * len(head))
+    ratios = {}
     for n in args.modes:
         model = sf.assemble(sf.paper_case(n))
-        sf.simulate(model, max_time=0.05)  # compile outside the timing
-        sf.simulate(model, max_time=0.05, backend="scipy")
+        omega_max = float(np.max(structural_modes(model)[0]))
+        floor_evals = math.ceil(args.span * omega_max / stab) * 12
+        cost = compiled_rhs_cost(model)
+        floor_time = floor_evals * cost
+        for kw in OPTIONS.values():  # compile / warm every path outside the timing
+            sf.simulate(model, max_time=0.01, **kw)
         ref = sf.simulate(model, max_time=args.span, rtol=1e-11, atol=1e-13)
-        x_ref = ref.y[-1, 0]
         rows = {}
-        for backend in ("scipy", "compiled"):
-            wall, traj = _timed(model, args.repeats, max_time=args.span, backend=backend)
-            rows[backend] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - x_ref))
-        base = rows["scipy"][0]
-        for backend, (wall, n_rhs, err) in rows.items():
-            print(f"{n:>5} {backend:>9} {wall:>9.3f} {base / wall:>7.1f} {n_rhs:>10d} {err:>10.2e}")
-    if not args.no_full:
-        model = sf.assemble(sf.paper_case(2))
+        for name, kw in OPTIONS.items():
+            if name == "naive" and n not in args.naive_modes:
+                continue
+            if name == "radau" and n not in args.radau_modes:
+                continue
+            repeats = 1 if name in ("naive", "radau") else args.repeats
+            wall, traj = _timed(model, repeats, max_time=args.span, **kw)
+            rows[name] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0]))
+        base = rows.get("naive", (math.nan,))[0]
+        for name, (wall, n_rhs, err) in rows.items():
+            print(
+                f"{n:>5} {name:>9} {wall:>9.3f} {base / wall:>9.1f} {n_rhs:>10d} "
+                f"{wall / floor_time:>8.1f} {err:>10.2e}"
+            )
+        print(
+            f"{'':>5} {'floor':>9} {floor_time:>9.3f} {base / floor_time:>9.1f} "
+            f"{floor_evals:>10d} {1.0:>8.1f}   omega_max {omega_max:.0f} rad/s, "
+            f"{cost * 1e6:.2f} us per evaluation"
+        )
+        if "naive" in rows:
+            ratios[n] = base / rows["compiled"][0]
+    return ratios
+
+
+def full_flights(args) -> None:
+    print("\nfull example flight (to ground impact), compiled loop:")
+    for n in args.full_modes:
+        model = sf.assemble(sf.paper_case(n))
+        sf.simulate(model, max_time=0.01)
         wall, traj = _timed(model, 1)
         s = traj.summary()
         print(
-            f"\nfull example flight, 2 modes, compiled: {wall:.1f} s wall, "
-            f"{s['flight_time_s']:.1f} s flown, {traj.n_rhs} evaluations, "
-            f"{traj.n_rhs / wall / 1e6:.2f} M evaluations/s, range {s['range_m'] / 1e3:.1f} km"
+            f"  {n} modes: {wall:6.1f} s wall, {s['flight_time_s']:.1f} s flown, "
+            f"{traj.n_rhs / 1e6:.2f} M evaluations, range {s['range_m'] / 1e3:.1f} km, "
+            f"{s['joint_switches']} switches"
         )
+
+
+_MEMORY_CHILD = """
+import json, resource, sys
+import slenderflight as sf
+model = sf.assemble(sf.paper_case(2))
+sf.simulate(model, max_time=0.01)
+before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+traj = sf.simulate(model, max_time=130.0, sample_rate=float(sys.argv[1]))
+after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"before_kb": before, "after_kb": after, "samples": int(traj.t.size),
+                  "n_rhs": int(traj.n_rhs), "array_mb": traj.y.nbytes / 2**20}))
+"""
+
+
+def peak_memory() -> None:
+    print("\npeak memory, 130 s of the example (2 modes), separate processes:")
+    for rate in (1.0, 1000.0):
+        out = subprocess.run(
+            [sys.executable, "-c", _MEMORY_CHILD, str(rate)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(
+            f"  sample rate {rate:6g} Hz: peak RSS {r['after_kb'] / 1024:6.1f} MB "
+            f"(after import and compile {r['before_kb'] / 1024:6.1f} MB), {r['samples']} "
+            f"samples, state array {r['array_mb']:.1f} MB, {r['n_rhs'] / 1e6:.2f} M evaluations"
+        )
+
+
+def sweep_throughput(args) -> None:
+    print("\nsweep throughput, the example case (2 modes, full flights), process pool:")
+    case = sf.paper_case(2)
+    for workers, flights in ((1, args.sweep_flights), (2, 2 * args.sweep_flights)):
+        jobs = [
+            FlightJob(k, case.with_changes(**{"initial.launch_angle_deg": 45.0 + 0.01 * k}))
+            for k in range(flights)
+        ]
+        start = time.perf_counter()
+        run_flights(jobs, workers=workers)
+        wall = time.perf_counter() - start
+        print(
+            f"  {workers} worker(s): {flights} flights in {wall:6.1f} s = "
+            f"{flights / wall:.4f} flights/s (worker start-up included)"
+        )
+
+
+def main() -> None:
+    """Run every part and print the tables."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--span", type=float, default=2.0, help="simulated seconds per run")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per fast option (median)")
+    parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3, 5])
+    parser.add_argument("--naive-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--radau-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--full-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--sweep-flights", type=int, default=2, help="flights per worker")
+    parser.add_argument("--quick", action="store_true", help="span table only")
+    args = parser.parse_args()
+    if 3 not in args.modes or 3 not in args.naive_modes:
+        parser.error("the 3-mode naive and compiled runs are needed for the last line")
+    start = time.perf_counter()
     print(
-        f"\nnote: ratios are whole-run medians measured in this process; "
-        f"{np.__name__} {np.__version__}"
+        f"machine: {platform.machine()}, {platform.processor() or '?'}, Python "
+        f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}"
     )
+    ratios = span_table(args)
+    if not args.quick:
+        full_flights(args)
+        peak_memory()
+        sweep_throughput(args)
+    print(f"\nwhole script {time.perf_counter() - start:.0f} s")
+    print(f"speedup at 3 modes vs baseline: {ratios[3]:.1f} x")
 
 
 if __name__ == "__main__":

@@ -1,4 +1,7 @@
-"""Command line: ``slenderflight run | modes | stability | example`` (presentation only)."""
+"""Command line: ``slenderflight run | modes | stability | reproduce | example``.
+
+Presentation only: parsing, progress, printing and files; the work is in the library.
+"""
 
 from __future__ import annotations
 
@@ -202,6 +205,38 @@ def cmd_stability(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    """Every table and figure of the paper, beside the paper's numbers, as a report."""
+    from slenderflight.report import write_report
+    from slenderflight.reproduce import Plan, run
+
+    if args.workers is not None and args.workers < 1:
+        raise CaseError(f"--workers must be >= 1; got {args.workers}")
+    plan = Plan.full()
+    n_jobs = len(plan.jobs())
+    print(
+        f"reproducing the paper: stability sweep, then {n_jobs} flights (progress on stderr)",
+        flush=True,
+    )
+    start = time.perf_counter()
+
+    def progress(done: int, total: int, record) -> None:
+        s = record.summary
+        elapsed = time.perf_counter() - start
+        print(
+            f"  [{done:3d}/{total}] {' '.join(str(k) for k in record.key):<40} "
+            f"range {s['range_m'] / 1e3:8.2f} km  {s['status']:<7} "
+            f"{s['wall_time_s']:6.1f} s   ({elapsed / 60:.1f} min elapsed)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+    result = run(plan, workers=args.workers, progress=progress)
+    report = write_report(result, args.output)
+    print(f"wrote {report} ({(time.perf_counter() - start) / 60:.1f} min)")
+    return 0
+
+
 def cmd_example(args) -> int:
     """Write the built-in paper case as a TOML case file."""
     path = write_case(paper_case(args.modes), args.output)
@@ -241,6 +276,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     stab.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
     stab.set_defaults(func=cmd_stability)
+
+    rep = sub.add_parser(
+        "reproduce", help="run the paper's tables and figures, write a side-by-side report"
+    )
+    rep.add_argument("-o", "--output", default="slenderflight-reproduce", help="report folder")
+    rep.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: one per core)"
+    )
+    rep.set_defaults(func=cmd_reproduce)
 
     example = sub.add_parser("example", help="write the paper's test case as a case file")
     example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")

@@ -15,7 +15,8 @@ from slenderflight.results import Trajectory  # noqa: E402
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
@@ -163,3 +164,114 @@ def plot_stability(results: dict, directory: str | Path) -> list[Path]:
         _save(fig_d, directory / "damping_vs_speed.png"),
         _save(fig_l, directory / "root_locus.png"),
     ]
+
+
+# ---------------------------------------------------------------- paper reproduction figures
+def plot_lift_distribution(case, path: str | Path) -> Path:
+    """The lift-slope distribution along the vehicle (the paper's Fig. 2, reconstructed)."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for section, side in zip(case.sections, (-1.0, 1.0), strict=True):
+        table = section.lift_slope
+        x = np.asarray(table.x)
+        ax.fill_between(side * x, table.value, step=None, alpha=0.35)
+        ax.plot(side * x, table.value, lw=1.2, label=section.name or "section")
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("position from the joint [m] (tail < 0 < nose)")
+    ax.set_ylabel("dC_N/dx per rad [1/m]")
+    area = case.aerodynamics.reference_area
+    ax.set_title(f"lift-slope distribution, reference area {area:.4g} m^2")
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, Path(path))
+
+
+def plot_spring_law(stiffness: float, freeplay_total_deg: dict[str, float], path) -> Path:
+    """Joint moment versus joint angle for several dead-band widths (the paper's Fig. 4)."""
+    from slenderflight.joint import joint_moment
+
+    widest = max(freeplay_total_deg.values())
+    angle_deg = np.linspace(-(widest + 1.0), widest + 1.0, 801)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, width in freeplay_total_deg.items():
+        half = np.radians(width) / 2.0
+        moment = [joint_moment(float(a), half, stiffness) for a in np.radians(angle_deg)]
+        ax.plot(angle_deg, np.asarray(moment) / 1e3, label=label)
+    ax.set_xlabel("joint angle theta2 - theta1 [deg]")
+    ax.set_ylabel("spring moment [kN m]")
+    ax.set_title(f"joint law, K = {stiffness:.3g} N m/rad")
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, Path(path))
+
+
+def plot_trajectory_set(histories: dict[str, dict], path, title: str) -> Path:
+    """Several trajectories (altitude vs downrange) on one axis (the paper's Fig. 5)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    styles = ["-", "--", "-.", ":", (0, (5, 1)), (0, (1, 1))]
+    for k, (label, hist) in enumerate(histories.items()):
+        ax.plot(hist["X"] / 1e3, hist["Y"] / 1e3, ls=styles[k % len(styles)], lw=1.2, label=label)
+    ax.set_xlabel("downrange X [km]")
+    ax.set_ylabel("altitude Y [km]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+    return _save(fig, Path(path))
+
+
+def plot_phase_record(
+    history: dict, burn_time: float, freeplay_total_deg: float, path, title: str
+) -> Path:
+    """Joint phase portrait: the whole flight and after burn-out (the paper's Fig. 6)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True, layout="constrained")
+    angle = np.degrees(history["joint_angle"])
+    rate = np.degrees(history["joint_rate"])
+    after = history["t"] >= burn_time
+    parts = (("whole flight", slice(None)), (f"after burn-out (t >= {burn_time:g} s)", after))
+    for ax, (name, sel) in zip(axes, parts, strict=True):
+        ax.plot(angle[sel], rate[sel], lw=0.2, color="0.75", zorder=1)
+        sc = ax.scatter(
+            angle[sel],
+            rate[sel],
+            c=history["t"][sel],
+            s=0.3,
+            cmap="viridis",
+            zorder=2,
+            vmin=history["t"][0],
+            vmax=history["t"][-1],
+            rasterized=True,
+        )
+        ax.plot(angle[sel][:1], rate[sel][:1], "go", ms=4, label="start")
+        ax.plot(angle[sel][-1:], rate[sel][-1:], "rs", ms=4, label="end")
+        for sign in (-1.0, 1.0):
+            ax.axvline(sign * freeplay_total_deg / 2.0, color="r", lw=0.7, ls="--")
+        ax.set_title(name)
+        ax.set_xlabel("joint angle [deg]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("joint rate [deg/s]")
+    axes[0].legend(fontsize=8)
+    fig.colorbar(sc, ax=axes, label="time [s]")
+    fig.suptitle(title)
+    return _save(fig, Path(path))
+
+
+def plot_table_versus(frame, x: str, columns: dict[str, str], group: str, path, title) -> Path:
+    """Ours (lines, one per ``group`` value) against the paper (markers), per column.
+
+    ``columns`` maps a result column to its label; the paper's value is ``paper_<column>``.
+    """
+    fig, axes = plt.subplots(1, len(columns), figsize=(4.2 * len(columns), 3.8))
+    for ax, (col, label) in zip(np.atleast_1d(axes), columns.items(), strict=True):
+        for name, part in frame.groupby(group, sort=False):
+            part = part.sort_values(x)
+            ax.plot(part[x], part[col], "-", marker=".", lw=1, label=f"ours: {name}")
+        paper_col = f"paper_{col}"
+        first = frame.drop_duplicates(x).sort_values(x)
+        if paper_col in frame:
+            ax.plot(first[x], first[paper_col], "ks", ms=5, mfc="none", label="paper")
+        ax.set_xlabel(x)
+        ax.set_ylabel(label)
+        ax.set_yscale("log")  # the readings differ by an order of magnitude
+        ax.grid(True, which="both", alpha=0.3)
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.suptitle(title)
+    return _save(fig, Path(path))

@@ -12,14 +12,17 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import xarray as xr
 from numba import njit
 
 from slenderflight.assembly import Model
 from slenderflight.io import case_to_toml
 from slenderflight.joint import joint_moment, region_name
+
+if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
+    import xarray as xr
 
 
 class Status(enum.Enum):
@@ -44,6 +47,7 @@ class Event:
     t: float
     kind: str
     detail: str = ""
+    region: int | None = None  # for 'contact': the joint region entered
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,19 @@ class Trajectory:
     def n_switches(self) -> int:
         """Number of joint contact-region changes."""
         return sum(1 for e in self.events if e.kind == "contact")
+
+    def region_times(self, t_from: float = 0.0) -> dict[str, float]:
+        """Seconds spent in each joint region ('lower', 'slack', 'upper') after ``t_from``.
+
+        Exact: the intervals run between the located contact events, not between samples.
+        """
+        changes = [(float(self.t[0]), int(self.region[0]))]
+        changes += [(e.t, e.region) for e in self.events if e.kind == "contact"]
+        ends = [t for t, _ in changes[1:]] + [float(self.t[-1])]
+        out = {"lower": 0.0, "slack": 0.0, "upper": 0.0}
+        for (start, region), end in zip(changes, ends, strict=True):
+            out[region_name(region)] += max(0.0, end - max(start, t_from))
+        return out
 
     def derived(self) -> dict[str, np.ndarray]:
         """Derived time histories (SI, radians)."""
@@ -119,6 +136,8 @@ class Trajectory:
     # ---------------------------------------------------------------- export
     def to_xarray(self) -> xr.Dataset:
         """All states and derived quantities on a ``time`` coordinate."""
+        import xarray as xr
+
         lay = self.model.layout
         names = lay.coordinate_names()
         data = {}

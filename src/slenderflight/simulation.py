@@ -85,12 +85,15 @@ def simulate(
     sample_rate: float | None = None,
     y0: np.ndarray | None = None,
     progress: Callable[[float], None] | None = None,
+    rhs_function: Callable | None = None,
 ) -> Trajectory:
     """Fly ``model`` from its initial state until ground impact or ``max_time``.
 
     Options left at None take the case's ``[solver]`` values. ``backend`` is ``"compiled"``
     (DOP853 in compiled code) or ``"scipy"`` (``solve_ivp`` with ``method``). ``progress`` is
-    called with the simulated time every few thousand steps.
+    called with the simulated time every few thousand steps. ``rhs_function`` (SciPy
+    back-end only) replaces the right-hand side with another implementation of the same
+    signature as :func:`slenderflight.dynamics.rhs`, e.g. a benchmark baseline.
     """
     opts = model.case.solver
     backend = backend or opts.backend
@@ -114,9 +117,12 @@ def simulate(
         ]
     )
     if backend == "compiled":
+        if rhs_function is not None:
+            raise ValueError("rhs_function needs backend='scipy'")
         run = compiled.run_segment
     else:
-        run = partial(reference.run_segment, method=method, progress=progress)
+        extra = {} if rhs_function is None else {"rhs_function": rhs_function}
+        run = partial(reference.run_segment, method=method, progress=progress, **extra)
     p = model.arrays
     half_width = p.joint_half_width
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
@@ -189,7 +195,12 @@ def simulate(
         if seg.event >= FIRST_BOUNDARY:
             new_region = watch[seg.event - FIRST_BOUNDARY][2]
             events.append(
-                Event(t, "contact", f"{region_name(region)} -> {region_name(new_region)}")
+                Event(
+                    t,
+                    "contact",
+                    f"{region_name(region)} -> {region_name(new_region)}",
+                    new_region,
+                )
             )
             region = new_region
             # restart with a short first step so that a brief excursion into the new region

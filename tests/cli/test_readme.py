@@ -11,14 +11,16 @@ README = Path(__file__).resolve().parents[2] / "README.md"
 
 
 def test_python_examples_run(capsys):
-    """The README's Python blocks execute as written (flight, then stability)."""
+    """The README's Python blocks execute as written (flight, stability, a parallel sweep),
+    each as the main module of a script."""
     blocks = re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
-    assert len(blocks) >= 2
+    assert len(blocks) >= 3
     for block in blocks:
-        exec(compile(block, "README.md", "exec"), {})
+        exec(compile(block, "README.md", "exec"), {"__name__": "__main__"})
     printed = capsys.readouterr().out
     assert "Status." in printed
     assert "2475.0" in printed
+    assert "45.0 " in printed and "'upper'" in printed  # the sweep's records
 
 
 def test_documented_commands_exist():

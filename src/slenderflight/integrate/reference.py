@@ -30,8 +30,13 @@ def run_segment(
     watch,
     method="DOP853",
     progress=None,
+    rhs_function=rhs,
 ) -> Segment:
-    """One segment with ``solve_ivp``; same contract as the compiled ``run_segment``."""
+    """One segment with ``solve_ivp``; same contract as the compiled ``run_segment``.
+
+    ``rhs_function(t, y, thrust_on, arrays)`` replaces the package's right-hand side (the
+    speed benchmark passes its plain-NumPy baseline of the same equations).
+    """
     p = model.arrays
     nd = model.layout.n_dof
 
@@ -55,7 +60,7 @@ def run_segment(
     inside = samples[(samples > t0) & (samples <= t_bound)]
     t_eval = inside if inside.size and inside[-1] == t_bound else np.append(inside, t_bound)
     sol = solve_ivp(
-        rhs,
+        rhs_function,
         (t0, t_bound),
         np.asarray(y0, float),
         method=method,
