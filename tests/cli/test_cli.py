@@ -124,3 +124,11 @@ def test_stability_command(tmp_path, capsys):
         "root_locus.png",
     ):
         assert (out / name).stat().st_size > 0, name
+
+
+def test_reproduce_rejects_bad_workers(capsys):
+    """`slenderflight reproduce --workers 0` is an input error (exit 2), before any flight."""
+    from slenderflight.cli import main
+
+    assert main(["reproduce", "--workers", "0", "-o", "unused"]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
