@@ -13,7 +13,8 @@ freeplay contacts included, the same span for every option), for each mode count
 * ``compiled``  - slenderflight's default: DOP853, step control, dense output, events and
   restarts all in one Numba loop.
 
-Printed per option: median wall time, ratio to the baseline, right-hand-side evaluations,
+Printed per option: wall time (median of ``--repeats`` runs for ``compiled``; one run of
+the slow options, which last tens of seconds), ratio to the baseline, right-hand-side evaluations,
 wall time over the explicit floor, and the error of the downrange position at the end of
 the span against a tight-tolerance reference (compiled, rtol 1e-11). The *explicit floor*
 is the fewest evaluations the explicit stability limit allows (DOP853's imaginary-axis
@@ -128,7 +129,7 @@ def span_table(args) -> dict:
                 continue
             if name == "radau" and n not in args.radau_modes:
                 continue
-            repeats = 1 if name in ("naive", "radau") else args.repeats
+            repeats = args.repeats if name == "compiled" else 1  # the slow ones: one run
             wall, traj = _timed(model, repeats, max_time=args.span, **kw)
             rows[name] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0]))
         base = rows.get("naive", (math.nan,))[0]
@@ -162,32 +163,42 @@ def full_flights(args) -> None:
 
 
 _MEMORY_CHILD = """
-import json, resource, sys
+import json, resource, sys, tracemalloc
 import slenderflight as sf
+rate, span, trace = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "trace"
 model = sf.assemble(sf.paper_case(2))
 sf.simulate(model, max_time=0.01)
 before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-traj = sf.simulate(model, max_time=130.0, sample_rate=float(sys.argv[1]))
+if trace:
+    tracemalloc.start()
+traj = sf.simulate(model, max_time=span, sample_rate=rate)
+traced = tracemalloc.get_traced_memory()[1] / 2**20 if trace else float("nan")
 after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 print(json.dumps({"before_kb": before, "after_kb": after, "samples": int(traj.t.size),
-                  "n_rhs": int(traj.n_rhs), "array_mb": traj.y.nbytes / 2**20}))
+                  "traced_peak_mb": traced, "n_rhs": int(traj.n_rhs),
+                  "array_mb": traj.y.nbytes / 2**20}))
 """
 
 
 def peak_memory() -> None:
-    print("\npeak memory, 130 s of the example (2 modes), separate processes:")
-    for rate in (1.0, 1000.0):
+    """Peak memory: the process's peak RSS for a 130 s flight at 1 Hz and 1 kHz, and the
+    flight's own peak allocation (tracemalloc sees NumPy's buffers; tracing slows the run
+    about six times, so it is taken over the first 20 s) against the sampled states."""
+    print("\npeak memory, the example (2 modes), separate processes:")
+    for rate, span, trace in ((1.0, 130.0, False), (1000.0, 130.0, False), (1000.0, 20.0, True)):
         out = subprocess.run(
-            [sys.executable, "-c", _MEMORY_CHILD, str(rate)],
+            [sys.executable, "-c", _MEMORY_CHILD, str(rate), str(span), "trace" * trace],
             capture_output=True,
             text=True,
             check=True,
         )
         r = json.loads(out.stdout.strip().splitlines()[-1])
+        traced = f"; allocated at the peak {r['traced_peak_mb']:.1f} MB" if trace else ""
         print(
-            f"  sample rate {rate:6g} Hz: peak RSS {r['after_kb'] / 1024:6.1f} MB "
+            f"  {span:5g} s at {rate:6g} Hz: peak RSS {r['after_kb'] / 1024:6.1f} MB "
             f"(after import and compile {r['before_kb'] / 1024:6.1f} MB), {r['samples']} "
-            f"samples, state array {r['array_mb']:.1f} MB, {r['n_rhs'] / 1e6:.2f} M evaluations"
+            f"samples = {r['array_mb']:.1f} MB of states{traced}; "
+            f"{r['n_rhs'] / 1e6:.2f} M evaluations"
         )
 
 
@@ -212,13 +223,19 @@ def main() -> None:
     """Run every part and print the tables."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--span", type=float, default=2.0, help="simulated seconds per run")
-    parser.add_argument("--repeats", type=int, default=3, help="runs per fast option (median)")
+    parser.add_argument("--repeats", type=int, default=3, help="compiled runs (median)")
     parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3, 5])
     parser.add_argument("--naive-modes", type=int, nargs="+", default=[1, 2, 3])
-    parser.add_argument("--radau-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--radau-modes", type=int, nargs="+", default=[1])
     parser.add_argument("--full-modes", type=int, nargs="+", default=[1, 2, 3])
-    parser.add_argument("--sweep-flights", type=int, default=2, help="flights per worker")
-    parser.add_argument("--quick", action="store_true", help="span table only")
+    parser.add_argument("--sweep-flights", type=int, default=1, help="flights per worker")
+    parser.add_argument(
+        "--parts",
+        nargs="+",
+        default=["span", "full", "memory", "sweep"],
+        choices=["span", "full", "memory", "sweep"],
+        help="which parts to run (the last line needs 'span')",
+    )
     args = parser.parse_args()
     if 3 not in args.modes or 3 not in args.naive_modes:
         parser.error("the 3-mode naive and compiled runs are needed for the last line")
@@ -227,13 +244,16 @@ def main() -> None:
         f"machine: {platform.machine()}, {platform.processor() or '?'}, Python "
         f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}"
     )
-    ratios = span_table(args)
-    if not args.quick:
+    ratios = span_table(args) if "span" in args.parts else {}
+    if "full" in args.parts:
         full_flights(args)
+    if "memory" in args.parts:
         peak_memory()
+    if "sweep" in args.parts:
         sweep_throughput(args)
     print(f"\nwhole script {time.perf_counter() - start:.0f} s")
-    print(f"speedup at 3 modes vs baseline: {ratios[3]:.1f} x")
+    if 3 in ratios:
+        print(f"speedup at 3 modes vs baseline: {ratios[3]:.1f} x")
 
 
 if __name__ == "__main__":

@@ -76,7 +76,6 @@ def _load(args) -> object:
 
 def cmd_run(args) -> int:
     """Fly a case, print the summary, write NetCDF, JSON and plots."""
-    from slenderflight.plots import plot_flight
     from slenderflight.simulation import simulate
 
     case = _load(args)
@@ -87,7 +86,11 @@ def cmd_run(args) -> int:
         progress.close()
     out = Path(args.output)
     files = traj.write(out)
-    figures = [] if args.no_plots else plot_flight(traj, out)
+    figures = []
+    if not args.no_plots:
+        from slenderflight.plots import plot_flight  # matplotlib: only after the flight
+
+        figures = plot_flight(traj, out)
     summary = traj.summary()
     if args.json:
         print(json.dumps(summary, indent=2))

@@ -18,8 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import eigh
-from scipy.optimize import brentq
 
 from slenderflight.case import Section
 
@@ -60,8 +58,25 @@ class SectionModes:
         return self._evaluate(np.atleast_1d(np.asarray(x, float)), 2)
 
 
-def cantilever_beta_l(n_modes: int) -> np.ndarray:
-    """Roots beta*L of ``1 + cos(bL) cosh(bL) = 0`` (1.875104, 4.694091, 7.854757, ...)."""
+#: The first eight roots of ``1 + cos(bL) cosh(bL) = 0``, from ``solve_beta_l`` (brentq to
+#: 1e-15; ``tests/verification/test_modes.py`` recomputes them). Kept as constants so that
+#: assembling a uniform case does not import SciPy's optimiser (start-up time).
+CANTILEVER_BETA_L = (
+    1.8751040687119611,
+    4.694091132974175,
+    7.854757438237611,
+    10.995540734875467,
+    14.13716839104647,
+    17.278759532088237,
+    20.42035225104125,
+    23.561944901806445,
+)
+
+
+def solve_beta_l(n_modes: int) -> np.ndarray:
+    """Roots beta*L of ``1 + cos(bL) cosh(bL) = 0`` by Brent's method, one per interval
+    ``((k-1) pi, k pi)``."""
+    from scipy.optimize import brentq
 
     def char(a: float) -> float:
         return math.cos(a) + 1.0 / math.cosh(a)
@@ -71,6 +86,13 @@ def cantilever_beta_l(n_modes: int) -> np.ndarray:
         for k in range(1, n_modes + 1)
     ]
     return np.array(roots)
+
+
+def cantilever_beta_l(n_modes: int) -> np.ndarray:
+    """Roots beta*L of ``1 + cos(bL) cosh(bL) = 0`` (1.875104, 4.694091, 7.854757, ...)."""
+    if n_modes <= len(CANTILEVER_BETA_L):
+        return np.array(CANTILEVER_BETA_L[:n_modes])
+    return solve_beta_l(n_modes)
 
 
 def uniform_cantilever_modes(
@@ -192,6 +214,8 @@ def fe_cantilever_modes(section: Section, n_modes: int | None = None) -> Section
     k_free = big_k[free, free] * np.outer(scale, scale)
     m_free = big_m[free, free] * np.outer(scale, scale)
     n_free = k_free.shape[0]
+    from scipy.linalg import eigh
+
     mu, vecs = eigh(m_free, k_free, subset_by_index=[n_free - n_modes, n_free - 1])
     mu, vecs = mu[::-1], vecs[:, ::-1]
     eigvals = 1.0 / mu

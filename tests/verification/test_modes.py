@@ -14,7 +14,13 @@ import pytest
 
 from slenderflight.assembly import section_integrals
 from slenderflight.case import Section
-from slenderflight.modes import cantilever_beta_l, fe_cantilever_modes, uniform_cantilever_modes
+from slenderflight.modes import (
+    CANTILEVER_BETA_L,
+    cantilever_beta_l,
+    fe_cantilever_modes,
+    solve_beta_l,
+    uniform_cantilever_modes,
+)
 
 LENGTH, MASS, EI = 2.5, 30.0, 3.33e5
 LIFT = {"x": [0.0, LENGTH], "value": [0.0, 0.0]}
@@ -117,3 +123,15 @@ def test_modal_mass_orthogonal_and_tip_normalised():
     # rigid integrals of Table 4: G = m L^2 / 2, I_o = m L^3 / 3
     assert ints.first_moment == pytest.approx(MASS * LENGTH**2 / 2, rel=1e-13)
     assert ints.second_moment == pytest.approx(MASS * LENGTH**3 / 3, rel=1e-13)
+
+
+def test_tabulated_roots_are_the_solved_roots():
+    """The tabulated beta L equal Brent's roots of 1 + cos cosh = 0 to round-off, and
+    beyond the table the solver takes over (roots tend to (2k - 1) pi / 2)."""
+    n = len(CANTILEVER_BETA_L)
+    np.testing.assert_allclose(CANTILEVER_BETA_L, solve_beta_l(n), rtol=1e-15, atol=0)
+    more = cantilever_beta_l(n + 2)
+    np.testing.assert_allclose(more[:n], CANTILEVER_BETA_L, rtol=0, atol=0)
+    np.testing.assert_allclose(
+        more[n:], [(2 * k - 1) * np.pi / 2 for k in (n + 1, n + 2)], rtol=1e-9
+    )

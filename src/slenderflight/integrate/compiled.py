@@ -407,7 +407,7 @@ def run_segment(
     failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""
     return Segment(
         t=samples[np.searchsorted(samples, t0, side="right") :][:n_out].copy(),
-        y=out_y[:n_out],
+        y=out_y[:n_out].copy(),  # a view would keep the whole buffer alive
         apogee_t=apo_t[:n_apo].copy(),
         apogee_y=apo_y[:n_apo].copy(),
         event=int(event),

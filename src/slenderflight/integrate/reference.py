@@ -8,7 +8,6 @@ can be chosen; it is the reference the compiled back-end is tested against.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, Segment
@@ -37,6 +36,8 @@ def run_segment(
     ``rhs_function(t, y, thrust_on, arrays)`` replaces the package's right-hand side (the
     speed benchmark passes its plain-NumPy baseline of the same equations).
     """
+    from scipy.integrate import solve_ivp  # imported when this back-end is used
+
     p = model.arrays
     nd = model.layout.n_dof
 
