@@ -185,6 +185,9 @@ def peak_memory() -> None:
     flight's own peak allocation (tracemalloc sees NumPy's buffers; tracing slows the run
     about six times, so it is taken over the first 20 s) against the sampled states."""
     print("\npeak memory, the example (2 modes), separate processes:")
+    # a first child fills the Numba cache, so that no measured child compiles (compiling
+    # raises the peak RSS above anything the flight itself needs)
+    subprocess.run([sys.executable, "-c", _MEMORY_CHILD, "1", "0.01", ""], check=True)
     for rate, span, trace in ((1.0, 130.0, False), (1000.0, 130.0, False), (1000.0, 20.0, True)):
         out = subprocess.run(
             [sys.executable, "-c", _MEMORY_CHILD, str(rate), str(span), "trace" * trace],
