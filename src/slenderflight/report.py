@@ -205,8 +205,9 @@ def _which_reading(rep, scores, consistency, t6) -> list[str]:
         _md(consistency, ".3f"),
         "",
         f"- apogee / (g t^2/8) = {ratio.min():.3f} .. {ratio.max():.3f}: the paper's flights "
-        "follow vacuum ballistics after the burn; drag of any size would pull this ratio "
-        "down at the steep launches. The paper models no drag, and its results agree.",
+        "follow ballistic flight after the burn. This check alone does not exclude drag (a "
+        "moderate drag keeps the ratio near 1 as well; see the drag reading below): the "
+        "model comparison decides that.",
         f"- the implied velocity gain over the 400 m/s launch is {gains.min():.0f} .. "
         f"{gains.max():.0f} m/s. The printed thrust, 30 kN for 5 s on 100 kg, gives "
         f"{printed_gain:.0f} m/s (at 45 deg, less gravity loss); 3 kN for 5 s gives "
@@ -518,7 +519,7 @@ def _table7_section(rep, t7, figures) -> list[str]:
     families = rep.table7_families()
     lines += [
         "Grouped by the limit ridden after burn-out (ours) and by the paper's two families "
-        "(means; the last column is the vacuum-ballistic check of the previous section):",
+        "(means; the last column is the ballistic check of the first section):",
         "",
         _md(families, ".4g"),
         "",

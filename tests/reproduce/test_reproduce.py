@@ -28,7 +28,7 @@ from slenderflight.reproduce import (
 
 def test_paper_tables_imply_a_tenth_of_the_printed_impulse():
     """From the paper's own linear-spring column of Table 6 (no model): apogee = g t^2/8
-    within 7 % (vacuum ballistics after the burn, so no drag), and a velocity gain of
+    within 7 % (ballistic after the burn), and a velocity gain of
     100-250 m/s, against 1465 m/s for the printed 30 kN x 5 s on 100 kg at 45 deg
     (hand: 300 - 9.80665 sin 45 deg = 293.07 m/s^2 for 5 s) and 115 m/s for 3 kN."""
     frame = paper_self_consistency()
