@@ -130,7 +130,7 @@ def cmd_stability(args) -> int:
     import pandas as pd
 
     from slenderflight.plots import plot_stability
-    from slenderflight.stability import modes_table, parse_speeds, stability
+    from slenderflight.stability import divergence_by_modes, modes_table, parse_speeds, stability
 
     try:
         speeds = parse_speeds(args.speeds)
@@ -194,9 +194,7 @@ def cmd_stability(args) -> int:
     if args.modes_study:
         print("\ndivergence speed with the joint in contact, by modes per section:")
         study = []
-        for n in range(0, 5):
-            changed = case.with_changes(**{"sections.0.n_modes": n, "sections.1.n_modes": n})
-            crit = stability(assemble(changed), speeds, **kw).first("divergence")
+        for n, crit in divergence_by_modes(case, speeds, range(0, 5), **kw).items():
             value = "none in range" if crit is None else f"{crit.speed:.2f} m/s"
             print(f"  {n} modes: {value}")
             study.append(

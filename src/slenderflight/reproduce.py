@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
@@ -24,7 +24,7 @@ from slenderflight import paper_results as paper
 from slenderflight.assembly import assemble
 from slenderflight.case import Case
 from slenderflight.paper_case import paper_case
-from slenderflight.stability import StabilityResult, stability
+from slenderflight.stability import StabilityResult, divergence_by_modes, stability
 from slenderflight.sweep import FlightJob, FlightRecord, default_workers, run_flights
 
 PAPER_FREEPLAY_DEG = 0.2  # Sec. 3.1, Fig. 5
@@ -224,7 +224,6 @@ class Reproduction:
     flight_wall_time: float
     stability_wall_time: float
     workers: int
-    extra: dict = field(default_factory=dict)
 
     # ------------------------------------------------------------------ tables
     def table5(self) -> pd.DataFrame:
@@ -504,10 +503,10 @@ def run(
     speeds = np.asarray(plan.stability_speeds, float)
     model = assemble(paper_case(plan.n_modes))
     result = stability(model, speeds)
-    divergence = {}
-    for n in plan.divergence_modes:
-        crit = stability(assemble(paper_case(n)), speeds).first("divergence")
-        divergence[n] = None if crit is None or crit.below_range else crit.speed
+    divergence = {
+        n: None if crit is None or crit.below_range else crit.speed
+        for n, crit in divergence_by_modes(model.case, speeds, plan.divergence_modes).items()
+    }
     stability_time = time.perf_counter() - start
     workers = default_workers() if workers is None else workers
     start = time.perf_counter()

@@ -254,6 +254,19 @@ def stability(
     return StabilityResult(sweep, critical_speeds(model, sweep, gravity=gravity, thrust=thrust))
 
 
+def divergence_by_modes(case, speeds, modes, **options) -> dict[int, CriticalSpeed | None]:
+    """The first divergence of ``case`` with ``n`` modes per section, for each ``n`` in
+    ``modes`` (the paper's Table 5 study); None where there is none in ``speeds``.
+    ``options`` go to :func:`stability` (``gravity``, ``thrust``)."""
+    from slenderflight.assembly import assemble
+
+    found = {}
+    for n in modes:
+        changed = case.with_changes(**{"sections.0.n_modes": n, "sections.1.n_modes": n})
+        found[n] = stability(assemble(changed), speeds, **options).first("divergence")
+    return found
+
+
 def parse_speeds(text: str) -> np.ndarray:
     """``"start:stop:step"`` (stop included when on the grid) or a comma list, in m/s."""
     try:

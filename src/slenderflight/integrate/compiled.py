@@ -49,16 +49,31 @@ def _norm(v, scale):
 
 
 @njit(cache=True)
-def _step(t, y, f, h, thrust_on, p, k):
-    """One DOP853 step; fills stages ``k[0..12]``; returns ``y_new`` (``k[12]`` = f_new)."""
+def _stage_state(y, h, k, coefficients, count, work):
+    """``work = y + h * sum_j coefficients[j] k[j]`` over ``j < count``, in place (the stage
+    input; one buffer for every stage of every step)."""
+    n = y.size
+    for i in range(n):
+        work[i] = 0.0
+    for j in range(count):
+        a = coefficients[j]
+        if a != 0.0:
+            for i in range(n):
+                work[i] += a * k[j, i]
+    for i in range(n):
+        work[i] = y[i] + h * work[i]
+    return work
+
+
+@njit(cache=True)
+def _step(t, y, f, h, thrust_on, p, k, work):
+    """One DOP853 step; fills stages ``k[0..12]``; returns ``y_new`` (``k[12]`` = f_new).
+
+    ``work`` (size n) holds each stage's input state."""
     n = y.size
     k[0] = f
     for s in range(1, N_STAGES):
-        dy = np.zeros(n)
-        for j in range(s):
-            if A[s, j] != 0.0:
-                dy += A[s, j] * k[j]
-        k[s] = rhs(t + C[s] * h, y + h * dy, thrust_on, p)
+        k[s] = rhs(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p)
     dy = np.zeros(n)
     for j in range(N_STAGES):
         if B[j] != 0.0:
@@ -87,15 +102,12 @@ def _error_norm(k, h, scale):
 
 
 @njit(cache=True)
-def _dense(t, y_old, y_new, h, thrust_on, p, k):
+def _dense(t, y_old, y_new, h, thrust_on, p, k, work):
     """Coefficients ``F`` (7, n) of the continuous extension on the step just taken."""
     n = y_old.size
     for s in range(3):
-        dy = np.zeros(n)
-        for j in range(N_STAGES + 1 + s):
-            if A_EXTRA[s, j] != 0.0:
-                dy += A_EXTRA[s, j] * k[j]
-        k[N_STAGES + 1 + s] = rhs(t + C_EXTRA[s] * h, y_old + h * dy, thrust_on, p)
+        stage = _stage_state(y_old, h, k, A_EXTRA[s], N_STAGES + 1 + s, work)
+        k[N_STAGES + 1 + s] = rhs(t + C_EXTRA[s] * h, stage, thrust_on, p)
     big_f = np.empty((INTERPOLATOR_POWER, n))
     delta = y_new - y_old
     big_f[0] = delta
@@ -265,6 +277,7 @@ def integrate_segment(
     apo_y = np.empty((MAX_APOGEES, n))
     n_apo = 0
     ks = np.empty((N_STAGES + 4, n))
+    work = np.empty(n)  # stage input state, reused
     t = t0
     y = y0.copy()
     f = rhs(t, y, thrust_on, p)
@@ -291,7 +304,7 @@ def integrate_segment(
             if t_new > t_bound:
                 t_new = t_bound
             h_step = t_new - t
-            y_new = _step(t, y, f, h_step, thrust_on, p, ks)
+            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work)
             n_rhs += N_STAGES
             scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
             err = _error_norm(ks, h_step, scale)
@@ -315,7 +328,7 @@ def integrate_segment(
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         big_f = np.empty((0, 0))
         if crossing or has_sample:
-            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks)
+            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work)
             n_rhs += 3
         t_hit = np.inf
         hit = -1
