@@ -431,11 +431,6 @@ class Reproduction:
             (k, rec) for k, rec in self.records.items() if k[0] == experiment and k[1] == reading
         ]
 
-    def history(self, key: tuple) -> dict[str, np.ndarray] | None:
-        """The kept histories of one flight (Fig. 5 flights and the Fig. 6 flight)."""
-        rec = self.records.get(key)
-        return None if rec is None else rec.history
-
 
 def _outcome(rec: FlightRecord) -> dict:
     s = rec.summary

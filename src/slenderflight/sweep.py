@@ -22,9 +22,6 @@ from slenderflight.assembly import assemble
 from slenderflight.case import Case
 from slenderflight.simulation import simulate
 
-#: names of the histories a record keeps when ``FlightJob.history`` is true
-HISTORY_NAMES = ("t", "X", "Y", "theta1", "theta2", "joint_angle", "joint_rate", "region")
-
 
 @dataclass(frozen=True)
 class FlightJob:
@@ -37,7 +34,10 @@ class FlightJob:
 
 @dataclass(frozen=True)
 class FlightRecord:
-    """What a sweep keeps of one flight (SI units, radians in the histories)."""
+    """What a sweep keeps of one flight (SI units, radians in the histories).
+
+    ``history``, when the job asked for it: sampled ``t``, ``X``, ``Y``, ``theta1``,
+    ``theta2``, ``joint_angle``, ``joint_rate`` and the contact ``region``."""
 
     key: Hashable
     summary: dict
