@@ -168,13 +168,49 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
 
 
 @njit(cache=True)
+def solve_mass(mass, f):
+    """Solve ``mass x = f`` in place by Cholesky, ``mass = L L^T``; returns ``f`` (now x).
+
+    The mass matrix is symmetric and positive definite (it is the kinetic energy's Hessian),
+    so no pivoting is needed. Only the lower triangle is read; it is overwritten by ``L``.
+    No complex conjugate is taken, so for a complex state the factorisation is the analytic
+    continuation of the real one and the complex-step derivative stays exact. For the
+    matrices here (at most a few tens of rows) this loop is several times faster than a
+    LAPACK call through ``np.linalg.solve``, whose copies and checks dominate at this size.
+    """
+    n = f.size
+    for j in range(n):
+        d = mass[j, j]
+        for k in range(j):
+            d -= mass[j, k] * mass[j, k]
+        d = np.sqrt(d)
+        mass[j, j] = d
+        for i in range(j + 1, n):
+            s = mass[i, j]
+            for k in range(j):
+                s -= mass[i, k] * mass[j, k]
+            mass[i, j] = s / d
+    for i in range(n):  # L z = f
+        s = f[i]
+        for k in range(i):
+            s -= mass[i, k] * f[k]
+        f[i] = s / mass[i, i]
+    for i in range(n - 1, -1, -1):  # L^T x = z
+        s = f[i]
+        for k in range(i + 1, n):
+            s -= mass[k, i] * f[k]
+        f[i] = s / mass[i, i]
+    return f
+
+
+@njit(cache=True)
 def rhs(t, y, thrust_on, p):
     """First-order right-hand side ``y_dot = (q_dot, M^-1 f)``."""
     mass, f = mass_matrix_and_forces(t, y, thrust_on, p)
     nd = f.size
     out = np.empty_like(y)
     out[:nd] = y[nd:]
-    out[nd:] = np.linalg.solve(mass, f)
+    out[nd:] = solve_mass(mass, f)
     return out
 
 
