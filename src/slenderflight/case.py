@@ -212,15 +212,20 @@ class Initial(_Strict):
         return math.radians(deg)
 
 
+COMPILED_METHODS = ("DOP853", "Radau")
+
+
 class Solver(_Strict):
     """Integration options and run-away limits."""
 
     backend: Literal["compiled", "scipy"] = Field(
         default="compiled",
-        description="compiled: DOP853 in one compiled loop; scipy: solve_ivp (the reference)",
+        description="compiled: the whole flight in compiled code; scipy: solve_ivp (the reference)",
     )
     method: Literal["DOP853", "RK45", "Radau", "LSODA", "BDF"] = Field(
-        default="DOP853", description="integration method; other than DOP853 needs scipy"
+        default="DOP853",
+        description="integration method; the compiled back-end has DOP853 (explicit, the "
+        "default) and Radau (implicit Radau IIA); the others need scipy",
     )
     rtol: float = Field(default=1e-7, gt=1e-14, lt=1e-1)
     atol: float = Field(default=1e-9, gt=0.0, lt=1.0)
@@ -245,10 +250,10 @@ class Solver(_Strict):
 
     @model_validator(mode="after")
     def _method_fits_backend(self) -> Solver:
-        if self.backend == "compiled" and self.method != "DOP853":
+        if self.backend == "compiled" and self.method not in COMPILED_METHODS:
             raise ValueError(
                 f"method {self.method!r} needs backend = 'scipy'; the compiled back-end "
-                "integrates with DOP853"
+                f"has {' and '.join(COMPILED_METHODS)}"
             )
         return self
 

@@ -25,7 +25,9 @@ from functools import partial
 import numpy as np
 
 from slenderflight.assembly import Model
+from slenderflight.case import COMPILED_METHODS
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
+from slenderflight.integrate.common import validity_margin
 from slenderflight.joint import boundaries, region_name, region_of
 from slenderflight.results import Event, Status, Trajectory
 
@@ -90,7 +92,8 @@ def simulate(
     """Fly ``model`` from its initial state until ground impact or ``max_time``.
 
     Options left at None take the case's ``[solver]`` values. ``backend`` is ``"compiled"``
-    (DOP853 in compiled code) or ``"scipy"`` (``solve_ivp`` with ``method``). ``progress`` is
+    (``method`` DOP853 or Radau, in compiled code) or ``"scipy"`` (``solve_ivp`` with
+    ``method``). ``progress`` is
     called with the simulated time every few thousand steps. ``rhs_function`` (SciPy
     back-end only) replaces the right-hand side with another implementation of the same
     signature as :func:`slenderflight.dynamics.rhs`, e.g. a benchmark baseline.
@@ -98,10 +101,10 @@ def simulate(
     opts = model.case.solver
     backend = backend or opts.backend
     method = method or opts.method
-    if backend == "compiled" and method != "DOP853":
+    if backend == "compiled" and method not in COMPILED_METHODS:
         raise ValueError(
             f"solver.method {method!r} needs solver.backend = 'scipy'; the compiled back-end "
-            "integrates with DOP853"
+            f"has {' and '.join(COMPILED_METHODS)}"
         )
     rtol = opts.rtol if rtol is None else rtol
     atol = opts.atol if atol is None else atol
@@ -119,7 +122,7 @@ def simulate(
     if backend == "compiled":
         if rhs_function is not None:
             raise ValueError("rhs_function needs backend='scipy'")
-        run = compiled.run_segment
+        run = partial(compiled.run_segment, method=method)
     else:
         extra = {} if rhs_function is None else {"rhs_function": rhs_function}
         run = partial(reference.run_segment, method=method, progress=progress, **extra)
@@ -142,7 +145,7 @@ def simulate(
     status, message = Status.MAX_TIME, Status.MAX_TIME.value
     start = _time.perf_counter()
 
-    if compiled.validity_margin(y, p, limits) <= 0.0:
+    if validity_margin(y, p, limits) <= 0.0:
         what = limit_name(y, model, limits)
         events.append(Event(0.0, "limit", what))
         status = Status.LIMIT

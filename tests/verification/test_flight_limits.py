@@ -22,7 +22,7 @@ from slenderflight.dynamics import mechanical_energy
 from conftest import case_dict, make_model
 
 
-def _energy_history(rtol: float) -> np.ndarray:
+def _energy_history(rtol: float, method: str) -> np.ndarray:
     model = make_model(
         1,
         joint={"freeplay_total_deg": 2.0, "offset_deg": 0.3},
@@ -36,25 +36,29 @@ def _energy_history(rtol: float) -> np.ndarray:
             "pitch_rate": 0.5,
         },
     )
-    traj = sf.simulate(model, rtol=rtol, atol=rtol * 1e-3, max_time=0.5)
+    traj = sf.simulate(model, method=method, rtol=rtol, atol=rtol * 1e-3, max_time=0.5)
     assert traj.status is sf.Status.MAX_TIME
     assert traj.n_switches >= 4  # the joint crosses its dead band: the piecewise law is exercised
     return np.array([mechanical_energy(y, model.arrays) for y in traj.y])
 
 
-def test_energy_conserved_to_tolerance():
+@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+def test_energy_conserved_to_tolerance(method):
     """Energy drift over 0.5 s with many dead-band crossings: < 1e-9 of the total at rtol 1e-10,
-    and it shrinks with the tolerance (so it is integration error, not model error)."""
-    tight = _energy_history(1e-10)
-    loose = _energy_history(1e-6)
+    and it shrinks with the tolerance (so it is integration error, not model error). Both
+    compiled methods: the implicit one's numerical damping must vanish with the tolerance."""
+    tight = _energy_history(1e-10, method)
+    loose = _energy_history(1e-6, method)
     drift_tight = np.abs(tight - tight[0]).max() / abs(tight[0])
     drift_loose = np.abs(loose - loose[0]).max() / abs(loose[0])
     assert drift_tight < 1e-9, drift_tight
     assert drift_tight < drift_loose
 
 
-def test_ballistic_parabola():
-    """Vacuum, no thrust, flexible sections and freeplay: the closed-form parabola."""
+@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+def test_ballistic_parabola(method):
+    """Vacuum, no thrust, flexible sections and freeplay: the closed-form parabola, with both
+    compiled methods (apogee and impact located on each method's own dense output)."""
     v, gam = 120.0, math.radians(50.0)
     model = make_model(
         1,
@@ -62,7 +66,7 @@ def test_ballistic_parabola():
         thrust={"force": 0.0},
         initial={"speed": v, "launch_angle_deg": 50.0},
     )
-    traj = sf.simulate(model, rtol=1e-10, atol=1e-10)
+    traj = sf.simulate(model, method=method, rtol=1e-10, atol=1e-10)
     g = model.case.gravity
     s = traj.summary()
     assert traj.status is sf.Status.IMPACT

@@ -4,8 +4,11 @@ A segment runs from ``t0`` to ``t_bound`` with the thrust on or off and a fixed 
 events, and ends at ``t_bound`` or at the first terminal event. Two interchangeable
 back-ends produce the same :class:`Segment`:
 
-* ``compiled`` - DOP853 with its 7th-order dense output, event location and sampling, all in
-  one Numba-compiled loop (:mod:`slenderflight.integrate.compiled`), the default;
+* ``compiled`` - step control, dense output, event location and sampling all in one
+  Numba-compiled loop (:mod:`slenderflight.integrate.compiled`), with the explicit DOP853
+  (:mod:`~slenderflight.integrate.dop853`, the default) or the implicit Radau IIA
+  (:mod:`~slenderflight.integrate.radau`); their shared parts are in
+  :mod:`~slenderflight.integrate.common`;
 * ``scipy`` - :func:`scipy.integrate.solve_ivp` with any of its methods, the independent
   reference (:mod:`slenderflight.integrate.reference`).
 

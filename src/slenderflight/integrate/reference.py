@@ -11,7 +11,7 @@ import numpy as np
 
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, Segment
-from slenderflight.integrate.compiled import validity_margin
+from slenderflight.integrate.common import validity_margin
 
 
 def run_segment(

@@ -1,0 +1,270 @@
+"""What the two compiled kernels (DOP853 and Radau IIA) share, in Numba.
+
+* the weighted RMS norm and the initial step of Hairer, Norsett & Wanner (1993), Sec. II.4;
+* the continuous extension of each method, behind one evaluator :func:`state_at`;
+* the event functions, their sign-change test and their location on the continuous
+  extension by the Illinois variant of regula falsi;
+* the bookkeeping after an accepted step: apogees, samples and the first terminal event.
+
+Event location runs to a time tolerance of a few ulps and returns the bracket end past the
+crossing; the restart state is the continuous extension there, within round-off of the
+boundary (on either side: the right-hand side applies the exact joint law, and the watched
+crossing directions make a restart on the boundary safe).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slenderflight.dynamics import rhs
+from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY
+from slenderflight.integrate.dop853_tables import INTERPOLATOR_POWER
+
+DOP853_DENSE = 0  # 7th-order DOP853 extension, coefficients (7, n)
+COLLOCATION = 1  # Radau IIA collocation cubic, coefficients (3, n)
+MAX_APOGEES = 64  # per call; a flight has one apogee, a bouncing one a few
+
+
+@njit(cache=True)
+def rms_norm(v, scale):
+    """``sqrt(mean((v / scale)^2))``."""
+    s = 0.0
+    for i in range(v.size):
+        s += (v[i] / scale[i]) ** 2
+    return math.sqrt(s / v.size)
+
+
+@njit(cache=True)
+def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
+    """First step for a method whose local error is ``O(h^(order + 1))`` (HNW I, II.4)."""
+    scale = atol + np.abs(y) * rtol
+    d0 = rms_norm(y, scale)
+    d1 = rms_norm(f, scale)
+    h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
+    h0 = min(h0, span)
+    f1 = rhs(t + h0, y + h0 * f, thrust_on, p)
+    d2 = rms_norm(f1 - f, scale) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (order + 1.0))
+    return min(100.0 * h0, h1, span)
+
+
+@njit(cache=True)
+def dop853_state(big_f, y_old, x):
+    """DOP853's continuous extension at fraction ``x`` of the step (HNW I, II.6)."""
+    y = np.zeros(y_old.size)
+    for i in range(INTERPOLATOR_POWER):
+        y += big_f[INTERPOLATOR_POWER - 1 - i]
+        if i % 2 == 0:
+            y *= x
+        else:
+            y *= 1.0 - x
+    return y + y_old
+
+
+@njit(cache=True)
+def collocation_state(q, y_old, x):
+    """Radau IIA's collocation polynomial, ``y_old + sum_k q[k] x^(k+1)`` (HNW II, IV.8)."""
+    y = y_old.copy()
+    power = 1.0
+    for k in range(q.shape[0]):
+        power *= x
+        y += power * q[k]
+    return y
+
+
+@njit(cache=True)
+def state_at(kind, dense, y_old, x):
+    """The state at fraction ``x`` of the step from either method's dense coefficients."""
+    if kind == COLLOCATION:
+        return collocation_state(dense, y_old, x)
+    return dop853_state(dense, y_old, x)
+
+
+@njit(cache=True)
+def validity_margin(y, p, limits):
+    """``1 - max(|delta| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``, where
+    ``delta`` is the joint deflection from its neutral (offset) angle and ``alpha_j`` is taken
+    only while the joint moves faster than 1 m/s.
+
+    Negative outside the limits and -1 for a non-finite state.
+    """
+    for i in range(y.size):
+        if not math.isfinite(y[i]):
+            return -1.0
+    nd = y.size // 2
+    worst = abs(y[3] - y[2] - p.joint_offset) / limits[0]
+    vx = y[nd]
+    vy = y[nd + 1]
+    off = 4
+    for j in range(2):
+        th = y[2 + j]
+        u_ax = vx * math.cos(th) + vy * math.sin(th)
+        v_n = -vx * math.sin(th) + vy * math.cos(th)
+        if u_ax * u_ax + v_n * v_n > 1.0:
+            worst = max(worst, abs(math.atan2(-v_n, u_ax)) / limits[1])
+        tip = 0.0
+        for i in range(p.n_modes[j]):
+            tip += p.tip_phi[j, i] * y[off + i]
+        worst = max(worst, abs(tip) / (limits[2] * p.length[j]))
+        off += p.n_modes[j]
+    return 1.0 - worst
+
+
+@njit(cache=True)
+def event_values(y, p, limits, levels, offset):
+    """All event functions at state ``y`` (indices as in :mod:`slenderflight.integrate`)."""
+    nd = y.size // 2
+    g = np.empty(FIRST_BOUNDARY + levels.size)
+    g[GROUND] = y[1]
+    g[VALIDITY] = validity_margin(y, p, limits)
+    g[APOGEE] = y[nd + 1]
+    delta = y[3] - y[2] - offset
+    for b in range(levels.size):
+        g[FIRST_BOUNDARY + b] = delta - levels[b]
+    return g
+
+
+@njit(cache=True)
+def event_directions(directions):
+    """The crossing direction of every event, the boundaries' from ``directions``."""
+    direction = np.empty(FIRST_BOUNDARY + directions.size)
+    direction[GROUND] = -1.0
+    direction[VALIDITY] = -1.0
+    direction[APOGEE] = -1.0
+    for b in range(directions.size):
+        direction[FIRST_BOUNDARY + b] = directions[b]
+    return direction
+
+
+@njit(cache=True)
+def crossed(e, g0, g1, direction):
+    """Sign change of event ``e`` over a step in its direction. A boundary event that starts
+    exactly on zero (a restart) does not count; the ground does (launch from the ground
+    downwards is an impact at once)."""
+    if e == GROUND:
+        return g0 >= 0.0 and g1 < 0.0
+    if direction > 0:
+        return g0 < 0.0 and g1 >= 0.0
+    return g0 > 0.0 and g1 <= 0.0
+
+
+@njit(cache=True)
+def any_crossed(g_old, g_new, direction):
+    for e in range(g_old.size):
+        if crossed(e, g_old[e], g_new[e], direction[e]):
+            return True
+    return False
+
+
+@njit(cache=True)
+def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset):
+    """Fraction of the step where event ``e`` crosses (Illinois), on the far side.
+
+    The bracket ``[lo, hi]`` keeps ``lo`` strictly on the starting side (the sign of ``g0``)
+    and ``hi`` on the far side or on zero, so the returned ``hi`` is never before the crossing.
+    """
+    if g0 == 0.0:
+        return 0.0
+    lo, flo = 0.0, g0
+    hi, fhi = 1.0, g1
+    near_positive = g0 > 0.0
+    side = 0
+    tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
+    for _ in range(200):
+        if hi - lo <= tol:
+            break
+        x = (lo * fhi - hi * flo) / (fhi - flo)
+        if not (lo < x < hi):
+            x = 0.5 * (lo + hi)
+        fx = event_values(state_at(kind, dense, y_old, x), p, limits, levels, offset)[e]
+        if fx == 0.0 or (fx > 0.0) != near_positive:
+            hi, fhi = x, fx
+            if side == -1:
+                flo *= 0.5
+            side = -1
+        else:
+            lo, flo = x, fx
+            if side == 1:
+                fhi *= 0.5
+            side = 1
+    return hi
+
+
+@njit(cache=True)
+def after_step(
+    kind,
+    dense,
+    t,
+    y,
+    y_new,
+    t_new,
+    h_step,
+    g_old,
+    g_new,
+    direction,
+    samples,
+    k_sample,
+    out_y,
+    n_out,
+    apo_t,
+    apo_y,
+    n_apo,
+    p,
+    limits,
+    levels,
+    offset,
+):
+    """Record the apogees and samples of the accepted step ``t -> t_new`` (``h_step = t_new -
+    t``) and find its first terminal event.
+
+    ``dense`` is the step's continuous extension (any shape when the step holds no sample and
+    no sign change). Writes into ``out_y`` and ``apo_t``/``apo_y``; returns ``(k_sample, n_out,
+    n_apo, hit, t_hit)``, with ``hit = -1`` when no terminal event falls in the step.
+    """
+    n_ev = g_old.size
+    t_hit = np.inf
+    hit = -1
+    if any_crossed(g_old, g_new, direction):
+        for e in range(n_ev):
+            if e == APOGEE or not crossed(e, g_old[e], g_new[e], direction[e]):
+                continue
+            x = locate(e, kind, dense, y, g_old[e], g_new[e], h_step, t, p, limits, levels, offset)
+            t_e = t + x * h_step
+            if t_e < t_hit:
+                t_hit, hit = t_e, e
+        if crossed(APOGEE, g_old[APOGEE], g_new[APOGEE], direction[APOGEE]):
+            x = locate(
+                APOGEE,
+                kind,
+                dense,
+                y,
+                g_old[APOGEE],
+                g_new[APOGEE],
+                h_step,
+                t,
+                p,
+                limits,
+                levels,
+                offset,
+            )
+            t_e = t + x * h_step
+            if t_e <= t_hit and n_apo < MAX_APOGEES:
+                apo_t[n_apo] = t_e
+                apo_y[n_apo] = state_at(kind, dense, y, x)
+                n_apo += 1
+    t_stop = min(t_hit, t_new)
+    while k_sample < samples.size and samples[k_sample] <= t_stop:
+        ts = samples[k_sample]
+        if ts == t_new:
+            out_y[n_out] = y_new
+        else:
+            out_y[n_out] = state_at(kind, dense, y, (ts - t) / h_step)
+        n_out += 1
+        k_sample += 1
+    return k_sample, n_out, n_apo, hit, t_hit

@@ -1,0 +1,234 @@
+"""DOP853 with dense output, events and sampling in one Numba-compiled loop.
+
+The step is the Dormand-Prince 8(5,3) pair with the error estimate and step-size control of
+Hairer, Norsett & Wanner (1993), Sec. II.10 (the same rules as SciPy's ``DOP853``:
+safety 0.9, factor limits 0.2 and 10, exponent -1/8). The 7th-order dense output costs three
+extra right-hand-side evaluations and is built only for steps that hold a sample time or an
+event sign change. Events and samples are handled by :mod:`slenderflight.integrate.common`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from slenderflight.dynamics import rhs
+from slenderflight.integrate.common import (
+    DOP853_DENSE,
+    MAX_APOGEES,
+    after_step,
+    any_crossed,
+    event_directions,
+    event_values,
+    initial_step,
+    state_at,
+)
+from slenderflight.integrate.dop853_tables import (
+    A_EXTRA,
+    C_EXTRA,
+    E3,
+    E5,
+    INTERPOLATOR_POWER,
+    N_STAGES,
+    A,
+    B,
+    C,
+    D,
+)
+
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+ERROR_EXPONENT = -1.0 / 8.0
+
+
+@njit(cache=True)
+def _stage_state(y, h, k, coefficients, count, work):
+    """``work = y + h * sum_j coefficients[j] k[j]`` over ``j < count``, in place (the stage
+    input; one buffer for every stage of every step)."""
+    n = y.size
+    for i in range(n):
+        work[i] = 0.0
+    for j in range(count):
+        a = coefficients[j]
+        if a != 0.0:
+            for i in range(n):
+                work[i] += a * k[j, i]
+    for i in range(n):
+        work[i] = y[i] + h * work[i]
+    return work
+
+
+@njit(cache=True)
+def _step(t, y, f, h, thrust_on, p, k, work):
+    """One DOP853 step; fills stages ``k[0..12]``; returns ``y_new`` (``k[12]`` = f_new).
+
+    ``work`` (size n) holds each stage's input state."""
+    n = y.size
+    k[0] = f
+    for s in range(1, N_STAGES):
+        k[s] = rhs(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p)
+    dy = np.zeros(n)
+    for j in range(N_STAGES):
+        if B[j] != 0.0:
+            dy += B[j] * k[j]
+    y_new = y + h * dy
+    k[N_STAGES] = rhs(t + h, y_new, thrust_on, p)
+    return y_new
+
+
+@njit(cache=True)
+def _error_norm(k, h, scale):
+    n = scale.size
+    err5 = np.zeros(n)
+    err3 = np.zeros(n)
+    for j in range(N_STAGES + 1):
+        err5 += E5[j] * k[j]
+        err3 += E3[j] * k[j]
+    e5 = 0.0
+    e3 = 0.0
+    for i in range(n):
+        e5 += (err5[i] / scale[i]) ** 2
+        e3 += (err3[i] / scale[i]) ** 2
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
+
+
+@njit(cache=True)
+def _dense(t, y_old, y_new, h, thrust_on, p, k, work):
+    """Coefficients ``F`` (7, n) of the continuous extension on the step just taken."""
+    n = y_old.size
+    for s in range(3):
+        stage = _stage_state(y_old, h, k, A_EXTRA[s], N_STAGES + 1 + s, work)
+        k[N_STAGES + 1 + s] = rhs(t + C_EXTRA[s] * h, stage, thrust_on, p)
+    big_f = np.empty((INTERPOLATOR_POWER, n))
+    delta = y_new - y_old
+    big_f[0] = delta
+    big_f[1] = h * k[0] - delta
+    big_f[2] = 2.0 * delta - h * (k[N_STAGES] + k[0])
+    for r in range(4):
+        acc = np.zeros(n)
+        for j in range(N_STAGES + 4):
+            if D[r, j] != 0.0:
+                acc += D[r, j] * k[j]
+        big_f[3 + r] = h * acc
+    return big_f
+
+
+@njit(cache=True)
+def integrate_segment(
+    t0,
+    y0,
+    t_bound,
+    thrust_on,
+    p,
+    rtol,
+    atol,
+    first_step,
+    samples,
+    limits,
+    levels,
+    directions,
+    offset,
+    max_steps,
+):
+    """Integrate from ``t0`` to ``t_bound`` or the first terminal event.
+
+    Returns ``(n_samples, out_y, n_apogee, apo_t, apo_y, event, t_end, y_end, n_rhs, code,
+    last_h)``; ``code`` is 0 on success, 1 when the step size fell below round-off, 2 after
+    ``max_steps`` steps (a pause: calling again from ``t_end``, ``y_end`` with
+    ``first_step = last_h`` continues the same step sequence).
+    """
+    n = y0.size
+    direction = event_directions(directions)
+    out_y = np.empty((samples.size, n))
+    apo_t = np.empty(MAX_APOGEES)
+    apo_y = np.empty((MAX_APOGEES, n))
+    n_apo = 0
+    ks = np.empty((N_STAGES + 4, n))
+    work = np.empty(n)  # stage input state, reused
+    t = t0
+    y = y0.copy()
+    f = rhs(t, y, thrust_on, p)
+    n_rhs = 1
+    span = t_bound - t0
+    if first_step > 0.0:
+        h = first_step
+    else:
+        h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7)
+        n_rhs += 1
+    g_old = event_values(y, p, limits, levels, offset)
+    k_sample = 0
+    while k_sample < samples.size and samples[k_sample] <= t0:
+        k_sample += 1
+    n_out = 0
+    steps = 0
+    while t < t_bound:
+        steps += 1
+        if steps > max_steps:
+            return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h
+        rejected = False
+        while True:
+            min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
+            if h < min_step:
+                return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h
+            t_new = t + h
+            if t_new > t_bound:
+                t_new = t_bound
+            h_step = t_new - t
+            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work)
+            n_rhs += N_STAGES
+            scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
+            err = _error_norm(ks, h_step, scale)
+            if not math.isfinite(err):
+                h = h_step * MIN_FACTOR
+                rejected = True
+                continue
+            if err < 1.0:
+                factor = MAX_FACTOR if err == 0.0 else min(MAX_FACTOR, SAFETY * err**ERROR_EXPONENT)
+                if rejected:
+                    factor = min(1.0, factor)
+                h = h_step * factor
+                break
+            h = h_step * max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT)
+            rejected = True
+        g_new = event_values(y_new, p, limits, levels, offset)
+        has_sample = k_sample < samples.size and samples[k_sample] <= t_new
+        big_f = np.empty((0, 0))
+        if has_sample or any_crossed(g_old, g_new, direction):
+            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work)
+            n_rhs += 3
+        k_sample, n_out, n_apo, hit, t_hit = after_step(
+            DOP853_DENSE,
+            big_f,
+            t,
+            y,
+            y_new,
+            t_new,
+            h_step,
+            g_old,
+            g_new,
+            direction,
+            samples,
+            k_sample,
+            out_y,
+            n_out,
+            apo_t,
+            apo_y,
+            n_apo,
+            p,
+            limits,
+            levels,
+            offset,
+        )
+        if hit >= 0:
+            y_hit = state_at(DOP853_DENSE, big_f, y, (t_hit - t) / h_step)
+            return n_out, out_y, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h
+        t = t_new
+        y = y_new
+        f = ks[N_STAGES].copy()
+        g_old = g_new
+    return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h
