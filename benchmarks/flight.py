@@ -1,4 +1,4 @@
-"""Flight integration speed: slenderflight's compiled loop against the naive baseline.
+"""Flight integration speed: slenderflight's compiled loops against the naive baseline.
 
 Run: ``python benchmarks/flight.py`` (about 10 minutes on 2 cores; ``--help`` for options).
 
@@ -8,22 +8,32 @@ freeplay contacts included, the same span for every option), for each mode count
 * ``naive``     - the baseline: plain-NumPy right-hand side (``benchmarks/naive_rhs.py``,
   the same equations) with ``solve_ivp(DOP853)`` and the same events and restarts;
 * ``scipy``     - ``solve_ivp(DOP853)`` calling the package's Numba right-hand side;
-* ``radau``     - ``solve_ivp(Radau)`` (implicit, L-stable) on the Numba right-hand side,
-  finite-difference Jacobian: how many steps an implicit method needs here;
 * ``compiled``  - slenderflight's default: DOP853, step control, dense output, events and
-  restarts all in one Numba loop.
+  restarts all in one Numba loop;
+* ``radau``     - the same loop with the implicit, L-stable Radau IIA of order 5 and the
+  complex-step Jacobian (``solver.method = "Radau"``).
 
-Printed per option: wall time (median of ``--repeats`` runs for ``compiled``; one run of
-the slow options, which last tens of seconds), ratio to the baseline, right-hand-side evaluations,
-wall time over the explicit floor, and the error of the downrange position at the end of
-the span against a tight-tolerance reference (compiled, rtol 1e-11). The *explicit floor*
-is the fewest evaluations the explicit stability limit allows (DOP853's imaginary-axis
-stability bound, computed from its tableau, against the highest structural frequency, 12
-evaluations per step) times the cost of one evaluation inside compiled code.
+Printed per option: wall time (median of ``--repeats`` runs for the compiled loops; one run
+of the slow options), ratio to the baseline, right-hand-side evaluations, wall time over the
+explicit floor, and the error of the downrange position at the end of the span against a
+tight-tolerance reference (compiled DOP853, rtol 1e-11). The *explicit floor* is the fewest
+evaluations the explicit stability limit allows (DOP853's imaginary-axis stability bound,
+computed from its tableau, against the highest structural frequency, 12 evaluations per
+step) times the cost of one evaluation inside compiled code.
 
-Then: full-flight wall times of the compiled loop, peak memory of a 130 s flight sampled at
-1 kHz (separate processes), and sweep throughput on 1 and 2 worker processes. The last line
-reads ``speedup at 3 modes vs baseline: N x``.
+Then, for the compiled loops:
+
+* ``accuracy`` - work against accuracy on the whole example flight: each method over a range
+  of tolerances, with its error in range, apogee, flight time and joint history (switch
+  count, switch times, time on the stops) against DOP853 at rtol 1e-10; then, for each
+  accuracy level, the fastest run of each method that reaches it;
+* ``stiff``    - a configuration where the top modes are damped and not excited (8 modes, 5 %
+  modal damping, a linear joint), the same comparison;
+* ``full``     - full-flight wall times of both methods;
+* ``memory``   - peak memory of a 130 s flight sampled at 1 kHz (separate processes);
+* ``sweep``    - throughput on 1 and 2 worker processes.
+
+The last line reads ``speedup at 3 modes vs baseline: N x``.
 """
 
 from __future__ import annotations
@@ -59,9 +69,10 @@ naive_rhs = _naive.naive_rhs
 OPTIONS = {
     "naive": {"backend": "scipy", "rhs_function": naive_rhs},
     "scipy": {"backend": "scipy"},
-    "radau": {"backend": "scipy", "method": "Radau"},
     "compiled": {"backend": "compiled"},
+    "radau": {"backend": "compiled", "method": "Radau"},
 }
+COMPILED_OPTIONS = ("compiled", "radau")
 
 
 def dop853_imaginary_stability() -> float:
@@ -127,9 +138,7 @@ def span_table(args) -> dict:
         for name, kw in OPTIONS.items():
             if name == "naive" and n not in args.naive_modes:
                 continue
-            if name == "radau" and n not in args.radau_modes:
-                continue
-            repeats = args.repeats if name == "compiled" else 1  # the slow ones: one run
+            repeats = args.repeats if name in COMPILED_OPTIONS else 1  # the slow ones: once
             wall, traj = _timed(model, repeats, max_time=args.span, **kw)
             rows[name] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0]))
         base = rows.get("naive", (math.nan,))[0]
@@ -149,17 +158,133 @@ def span_table(args) -> dict:
 
 
 def full_flights(args) -> None:
-    print("\nfull example flight (to ground impact), compiled loop:")
+    print("\nfull example flight (to ground impact), compiled loops:")
     for n in args.full_modes:
         model = sf.assemble(sf.paper_case(n))
-        sf.simulate(model, max_time=0.01)
-        wall, traj = _timed(model, 1)
-        s = traj.summary()
+        for method, rtol in (("DOP853", 1e-7), ("Radau", 1e-7), ("Radau", 1e-4)):
+            if method == "Radau" and rtol == 1e-7 and n not in args.accuracy_modes:
+                continue  # Radau at the default tolerance: only where the accuracy part runs
+            sf.simulate(model, max_time=0.01, method=method)
+            wall, traj = _timed(model, 1, method=method, rtol=rtol, atol=rtol * 1e-2)
+            s = traj.summary()
+            print(
+                f"  {n} modes, {method:>6} rtol {rtol:g}: {wall:6.1f} s wall, "
+                f"{s['flight_time_s']:.1f} s flown, {traj.n_rhs / 1e6:.2f} M evaluations, "
+                f"range {s['range_m'] / 1e3:.3f} km, {s['joint_switches']} switches"
+            )
+
+
+def _stop_time(traj) -> float:
+    """Seconds the joint spends against either stop (outside the dead band)."""
+    times = traj.region_times()
+    return times.get("lower", 0.0) + times.get("upper", 0.0)
+
+
+def _errors(traj, ref) -> dict:
+    s, r = traj.summary(), ref.summary()
+    sw = np.array([e.t for e in traj.events if e.kind == "contact"])
+    sw_ref = np.array([e.t for e in ref.events if e.kind == "contact"])
+    return {
+        "range": abs(s["range_m"] - r["range_m"]),
+        "apogee": abs(s["max_height_m"] - r["max_height_m"]),
+        "time": abs(s["flight_time_s"] - r["flight_time_s"]),
+        "switches": sw.size - sw_ref.size,
+        "switch_t": float(np.abs(sw - sw_ref).max()) if sw.size == sw_ref.size else math.inf,
+        "on_stops": abs(_stop_time(traj) - _stop_time(ref)),
+    }
+
+
+ACCURACY_RUNS = (
+    ("DOP853", (1e-4, 1e-5, 1e-7, 1e-9)),
+    ("Radau", (1e-3, 1e-4, 1e-5, 1e-6, 1e-7)),
+)
+ACCURACY_LEVELS = (1.0, 1e-1, 1e-2, 1e-3)  # metres, on both range and apogee
+
+
+def accuracy_table(args) -> None:
+    """Work against accuracy on whole flights; the fastest run of each method per level."""
+    for n in args.accuracy_modes:
+        model = sf.assemble(sf.paper_case(n))
+        for method, _ in ACCURACY_RUNS:
+            sf.simulate(model, max_time=0.01, method=method)
+        start = time.perf_counter()
+        ref = sf.simulate(model, rtol=1e-10, atol=1e-12)
+        r = ref.summary()
         print(
-            f"  {n} modes: {wall:6.1f} s wall, {s['flight_time_s']:.1f} s flown, "
-            f"{traj.n_rhs / 1e6:.2f} M evaluations, range {s['range_m'] / 1e3:.1f} km, "
-            f"{s['joint_switches']} switches"
+            f"\naccuracy on the whole example flight, {n} mode(s), against DOP853 rtol 1e-10 "
+            f"({time.perf_counter() - start:.1f} s): range {r['range_m']:.3f} m, apogee "
+            f"{r['max_height_m']:.3f} m, {r['flight_time_s']:.4f} s, "
+            f"{r['joint_switches']} switches, {_stop_time(ref):.3f} s on the stops"
         )
+        head = (
+            f"{'method':>7} {'rtol':>6} {'wall [s]':>9} {'n_rhs':>10} {'|d range|':>10} "
+            f"{'|d apogee|':>10} {'|d time|':>9} {'d sw':>5} {'|d t_sw|':>9} {'|d stops|':>9}"
+        )
+        print(head)
+        print("-" * len(head))
+        rows = []
+        for method, rtols in ACCURACY_RUNS:
+            for rtol in rtols:
+                wall, traj = _timed(model, 1, method=method, rtol=rtol, atol=rtol * 1e-2)
+                e = _errors(traj, ref)
+                rows.append((method, rtol, wall, e))
+                print(
+                    f"{method:>7} {rtol:>6.0e} {wall:>9.2f} {traj.n_rhs:>10d} "
+                    f"{e['range']:>10.2e} {e['apogee']:>10.2e} {e['time']:>9.1e} "
+                    f"{e['switches']:>+5d} {e['switch_t']:>9.1e} {e['on_stops']:>9.1e}"
+                )
+        print(
+            "fastest run reaching each accuracy (|d range| and |d apogee| at most, "
+            "every switch of the reference):"
+        )
+        for level in ACCURACY_LEVELS:
+            best = {}
+            for method, rtol, wall, e in rows:
+                if e["range"] <= level and e["apogee"] <= level and e["switches"] == 0:
+                    if method not in best or wall < best[method][1]:
+                        best[method] = (rtol, wall)
+            if len(best) < 2:
+                print(f"  {level:g} m: only {', '.join(best) or 'none'}")
+                continue
+            (r_d, w_d), (r_r, w_r) = best["DOP853"], best["Radau"]
+            print(
+                f"  {level:g} m: DOP853 {w_d:.2f} s (rtol {r_d:g}), Radau {w_r:.2f} s "
+                f"(rtol {r_r:g}); DOP853 / Radau = {w_d / w_r:.2f}"
+            )
+
+
+def stiff_table(args) -> None:
+    """Damped, unexcited top modes: where the implicit method belongs."""
+    case = sf.paper_case(args.stiff_modes)
+    case = case.with_changes(
+        **{
+            "joint.freeplay_total_deg": 0.0,
+            "sections.0.modal_damping_ratio": 0.05,
+            "sections.1.modal_damping_ratio": 0.05,
+        }
+    )
+    model = sf.assemble(case)
+    omega_max = float(np.max(structural_modes(model)[0]))
+    for method in ("DOP853", "Radau"):
+        sf.simulate(model, max_time=0.01, method=method)
+    ref = sf.simulate(model, max_time=args.stiff_span, rtol=1e-11, atol=1e-13)
+    print(
+        f"\nstiff configuration: {args.stiff_modes} modes, 5 % modal damping, linear joint, "
+        f"{args.stiff_span:g} s; omega_max {omega_max:.0f} rad/s"
+    )
+    nd = model.layout.n_dof
+    rigid = [0, 1, 2, 3, nd, nd + 1, nd + 2, nd + 3]
+    scale = np.abs(ref.y[:, rigid]).max(axis=0)
+    walls = {}
+    for method in ("DOP853", "Radau"):
+        wall, traj = _timed(model, args.repeats, max_time=args.stiff_span, method=method)
+        walls[method] = wall
+        err = (np.abs(traj.y[:, rigid] - ref.y[:, rigid]) / scale).max()
+        print(
+            f"  {method:>6} rtol 1e-7: {wall:7.3f} s, {traj.n_rhs:>9d} evaluations, "
+            f"rigid-body states to {err:.1e} of their range"
+        )
+    print(f"  DOP853 / Radau = {walls['DOP853'] / walls['Radau']:.1f}")
 
 
 _MEMORY_CHILD = """
@@ -229,14 +354,17 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="compiled runs (median)")
     parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3, 5])
     parser.add_argument("--naive-modes", type=int, nargs="+", default=[1, 2, 3])
-    parser.add_argument("--radau-modes", type=int, nargs="+", default=[1])
     parser.add_argument("--full-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--accuracy-modes", type=int, nargs="+", default=[1])
+    parser.add_argument("--stiff-modes", type=int, default=8)
+    parser.add_argument("--stiff-span", type=float, default=1.0, help="seconds")
     parser.add_argument("--sweep-flights", type=int, default=1, help="flights per worker")
+    parts = ["span", "accuracy", "stiff", "full", "memory", "sweep"]
     parser.add_argument(
         "--parts",
         nargs="+",
-        default=["span", "full", "memory", "sweep"],
-        choices=["span", "full", "memory", "sweep"],
+        default=parts,
+        choices=parts,
         help="which parts to run (the last line needs 'span')",
     )
     args = parser.parse_args()
@@ -248,6 +376,10 @@ def main() -> None:
         f"{platform.python_version()}, {time.strftime('%Y-%m-%d')}"
     )
     ratios = span_table(args) if "span" in args.parts else {}
+    if "accuracy" in args.parts:
+        accuracy_table(args)
+    if "stiff" in args.parts:
+        stiff_table(args)
     if "full" in args.parts:
         full_flights(args)
     if "memory" in args.parts:

@@ -15,6 +15,7 @@ This module is the one place that knows the law; swapping it changes nothing els
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 LOWER, SLACK, UPPER = -1, 0, 1
@@ -56,6 +57,21 @@ def region_of(delta: float, delta_rate: float, half_width: float) -> int:
     if delta < -half_width:
         return LOWER
     return SLACK
+
+
+def regions_of(delta: np.ndarray, delta_rate: np.ndarray, half_width: float) -> np.ndarray:
+    """:func:`region_of` over arrays of states (one NumPy pass; the same decisions)."""
+    delta = np.asarray(delta, dtype=float)
+    delta_rate = np.asarray(delta_rate, dtype=float)
+    region = np.full(delta.shape, SLACK, dtype=np.int64)
+    if half_width == 0.0:
+        return region
+    region[delta > half_width] = UPPER
+    region[delta < -half_width] = LOWER
+    # on a boundary: the contact side unless the rate points into the dead band
+    region[(delta == half_width) & ~(delta_rate < 0.0)] = UPPER
+    region[(delta == -half_width) & ~(delta_rate > 0.0)] = LOWER
+    return region
 
 
 def boundaries(region: int, half_width: float) -> list[tuple[float, int, int]]:

@@ -28,7 +28,7 @@ from slenderflight.assembly import Model
 from slenderflight.case import COMPILED_METHODS
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
 from slenderflight.integrate.common import validity_margin
-from slenderflight.joint import boundaries, region_name, region_of
+from slenderflight.joint import boundaries, region_name, region_of, regions_of
 from slenderflight.results import Event, Status, Trajectory
 
 
@@ -230,9 +230,14 @@ def simulate(
 
     t_all = np.concatenate(times)
     y_all = np.concatenate(states)
+    del times, states  # the pieces; at most two copies of the samples are alive at once
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
-    regions = np.array([_region(row, nd, p) for row in y_all], dtype=np.int64)
+    regions = regions_of(
+        y_all[:, 3] - y_all[:, 2] - p.joint_offset,
+        y_all[:, nd + 3] - y_all[:, nd + 2],
+        p.joint_half_width,
+    )
     return Trajectory(
         model=model,
         t=t_all,

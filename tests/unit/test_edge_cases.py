@@ -2,22 +2,26 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 import slenderflight as sf
 from slenderflight.cli import main
+from slenderflight.joint import region_of, regions_of
 from slenderflight.paper_case import paper_case_dict
 
 from conftest import make_model
 
 
-@pytest.mark.parametrize("backend", ["compiled", "scipy"])
-def test_downward_launch_from_ground_is_an_immediate_impact(backend):
+@pytest.mark.parametrize(
+    ("backend", "method"), [("compiled", "DOP853"), ("compiled", "Radau"), ("scipy", "DOP853")]
+)
+def test_downward_launch_from_ground_is_an_immediate_impact(backend, method):
     """Launched downwards from altitude 0: impact at t = 0, not a flight underground."""
     model = make_model(
         0, thrust={"force": 0.0}, initial={"speed": 100.0, "launch_angle_deg": -10.0}
     )
-    traj = sf.simulate(model, backend=backend, max_time=2.0)
+    traj = sf.simulate(model, backend=backend, method=method, max_time=2.0)
     assert traj.status is sf.Status.IMPACT
     assert traj.t[-1] == pytest.approx(0.0, abs=1e-9)
     assert traj.y[:, 1].min() > -1e-6
@@ -91,3 +95,15 @@ def test_example_with_bad_mode_count_exits_2(tmp_path, capsys):
     """`slenderflight example --modes 9` is a clear error (exit 2)."""
     assert main(["example", "--modes", "9", "-o", str(tmp_path / "x.toml")]) == 2
     assert "n_modes" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("half_width", [0.0, 1e-3])
+def test_regions_of_arrays_decide_like_one_state(half_width):
+    """The vectorised region classification makes the scalar one's decisions, on the
+    boundaries (where the rate decides) and off them."""
+    rng = np.random.default_rng(7)
+    h = half_width
+    delta = np.concatenate([rng.uniform(-3e-3, 3e-3, 200), [h, -h, h, -h, h, -h, 0.0]])
+    rate = np.concatenate([rng.normal(size=200), [1.0, 1.0, -1.0, -1.0, 0.0, 0.0, 0.0]])
+    expected = [region_of(d, r, h) for d, r in zip(delta, rate, strict=True)]
+    np.testing.assert_array_equal(regions_of(delta, rate, h), expected)

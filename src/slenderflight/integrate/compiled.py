@@ -63,7 +63,8 @@ def run_segment(
     failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""
     return Segment(
         t=samples[np.searchsorted(samples, t0, side="right") :][:n_out].copy(),
-        y=out_y[:n_out].copy(),  # a view would keep the whole buffer alive
+        # a view of a part would keep the whole buffer alive; a full buffer is kept as it is
+        y=out_y if n_out == out_y.shape[0] else out_y[:n_out].copy(),
         apogee_t=apo_t[:n_apo].copy(),
         apogee_y=apo_y[:n_apo].copy(),
         event=int(event),
