@@ -13,13 +13,13 @@ freeplay contacts included, the same span for every option), for each mode count
 * ``radau``     - the same loop with the implicit, L-stable Radau IIA of order 5 and the
   complex-step Jacobian (``solver.method = "Radau"``).
 
-Printed per option: wall time (median of ``--repeats`` runs for the compiled loops; one run
-of the slow options), ratio to the baseline, right-hand-side evaluations, wall time over the
-explicit floor, and the error of the downrange position at the end of the span against a
-tight-tolerance reference (compiled DOP853, rtol 1e-11). The *explicit floor* is the fewest
-evaluations the explicit stability limit allows (DOP853's imaginary-axis stability bound,
-computed from its tableau, against the highest structural frequency, 12 evaluations per
-step) times the cost of one evaluation inside compiled code.
+Printed per option: wall time (median of ``--repeats`` runs for ``compiled``; one run of
+the options that last seconds or more), ratio to the baseline, right-hand-side
+evaluations, wall time over the explicit floor, and the error of the downrange position at
+the end of the span against a tight-tolerance reference (compiled DOP853, rtol 1e-11). The
+*explicit floor* is the fewest evaluations the explicit stability limit allows (DOP853's
+imaginary-axis stability bound, computed from its tableau, against the highest structural
+frequency, 12 evaluations per step) times the cost of one evaluation inside compiled code.
 
 Then, for the compiled loops:
 
@@ -72,7 +72,6 @@ OPTIONS = {
     "compiled": {"backend": "compiled"},
     "radau": {"backend": "compiled", "method": "Radau"},
 }
-COMPILED_OPTIONS = ("compiled", "radau")
 
 
 def dop853_imaginary_stability() -> float:
@@ -138,7 +137,7 @@ def span_table(args) -> dict:
         for name, kw in OPTIONS.items():
             if name == "naive" and n not in args.naive_modes:
                 continue
-            repeats = args.repeats if name in COMPILED_OPTIONS else 1  # the slow ones: once
+            repeats = args.repeats if name == "compiled" else 1  # the slower ones: once
             wall, traj = _timed(model, repeats, max_time=args.span, **kw)
             rows[name] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0]))
         base = rows.get("naive", (math.nan,))[0]
@@ -161,9 +160,7 @@ def full_flights(args) -> None:
     print("\nfull example flight (to ground impact), compiled loops:")
     for n in args.full_modes:
         model = sf.assemble(sf.paper_case(n))
-        for method, rtol in (("DOP853", 1e-7), ("Radau", 1e-7), ("Radau", 1e-4)):
-            if method == "Radau" and rtol == 1e-7 and n not in args.accuracy_modes:
-                continue  # Radau at the default tolerance: only where the accuracy part runs
+        for method, rtol in (("DOP853", 1e-7), ("Radau", 1e-4)):
             sf.simulate(model, max_time=0.01, method=method)
             wall, traj = _timed(model, 1, method=method, rtol=rtol, atol=rtol * 1e-2)
             s = traj.summary()
@@ -277,13 +274,22 @@ def stiff_table(args) -> None:
     scale = np.abs(ref.y[:, rigid]).max(axis=0)
     walls = {}
     for method in ("DOP853", "Radau"):
-        wall, traj = _timed(model, args.repeats, max_time=args.stiff_span, method=method)
+        repeats = args.repeats if method == "Radau" else 1  # DOP853 lasts seconds here
+        wall, traj = _timed(model, repeats, max_time=args.stiff_span, method=method)
         walls[method] = wall
         err = (np.abs(traj.y[:, rigid] - ref.y[:, rigid]) / scale).max()
         print(
             f"  {method:>6} rtol 1e-7: {wall:7.3f} s, {traj.n_rhs:>9d} evaluations, "
             f"rigid-body states to {err:.1e} of their range"
         )
+    stab = dop853_imaginary_stability()
+    floor_evals = math.ceil(args.stiff_span * omega_max / stab) * 12
+    floor_time = floor_evals * compiled_rhs_cost(model)
+    print(
+        f"  explicit floor {floor_time:.3f} s ({floor_evals} evaluations); "
+        f"DOP853 / floor = {walls['DOP853'] / floor_time:.1f}, "
+        f"Radau / floor = {walls['Radau'] / floor_time:.3f}"
+    )
     print(f"  DOP853 / Radau = {walls['DOP853'] / walls['Radau']:.1f}")
 
 

@@ -204,14 +204,21 @@ def solve_mass(mass, f):
 
 
 @njit(cache=True)
-def rhs(t, y, thrust_on, p):
-    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)``."""
+def rhs_into(t, y, thrust_on, p, out):
+    """:func:`rhs` written into ``out`` (the integrators' stage rows; no allocation)."""
     mass, f = mass_matrix_and_forces(t, y, thrust_on, p)
     nd = f.size
-    out = np.empty_like(y)
-    out[:nd] = y[nd:]
-    out[nd:] = solve_mass(mass, f)
+    solve_mass(mass, f)
+    for i in range(nd):
+        out[i] = y[nd + i]
+        out[nd + i] = f[i]
     return out
+
+
+@njit(cache=True)
+def rhs(t, y, thrust_on, p):
+    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)``."""
+    return rhs_into(t, y, thrust_on, p, np.empty_like(y))
 
 
 @njit(cache=True)

@@ -14,7 +14,7 @@ import math
 import numpy as np
 from numba import njit
 
-from slenderflight.dynamics import rhs
+from slenderflight.dynamics import rhs, rhs_into
 from slenderflight.integrate.common import (
     DOP853_DENSE,
     MAX_APOGEES,
@@ -69,29 +69,36 @@ def _step(t, y, f, h, thrust_on, p, k, work):
     n = y.size
     k[0] = f
     for s in range(1, N_STAGES):
-        k[s] = rhs(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p)
+        rhs_into(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p, k[s])
     dy = np.zeros(n)
     for j in range(N_STAGES):
-        if B[j] != 0.0:
-            dy += B[j] * k[j]
-    y_new = y + h * dy
-    k[N_STAGES] = rhs(t + h, y_new, thrust_on, p)
+        b = B[j]
+        if b != 0.0:
+            for i in range(n):
+                dy[i] += b * k[j, i]
+    y_new = np.empty(n)
+    for i in range(n):
+        y_new[i] = y[i] + h * dy[i]
+    rhs_into(t + h, y_new, thrust_on, p, k[N_STAGES])
     return y_new
 
 
 @njit(cache=True)
-def _error_norm(k, h, scale):
-    n = scale.size
-    err5 = np.zeros(n)
-    err3 = np.zeros(n)
-    for j in range(N_STAGES + 1):
-        err5 += E5[j] * k[j]
-        err3 += E3[j] * k[j]
+def _error_norm(k, h, y, y_new, rtol, atol):
+    """HNW's combined 5th/3rd-order error norm of the step, weights from ``y`` and ``y_new``
+    (element loops: no temporaries)."""
+    n = y.size
     e5 = 0.0
     e3 = 0.0
     for i in range(n):
-        e5 += (err5[i] / scale[i]) ** 2
-        e3 += (err3[i] / scale[i]) ** 2
+        err5 = 0.0
+        err3 = 0.0
+        for j in range(N_STAGES + 1):
+            err5 += E5[j] * k[j, i]
+            err3 += E3[j] * k[j, i]
+        scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+        e5 += (err5 / scale) ** 2
+        e3 += (err3 / scale) ** 2
     if e5 == 0.0 and e3 == 0.0:
         return 0.0
     return abs(h) * e5 / math.sqrt((e5 + 0.01 * e3) * n)
@@ -103,7 +110,7 @@ def _dense(t, y_old, y_new, h, thrust_on, p, k, work):
     n = y_old.size
     for s in range(3):
         stage = _stage_state(y_old, h, k, A_EXTRA[s], N_STAGES + 1 + s, work)
-        k[N_STAGES + 1 + s] = rhs(t + C_EXTRA[s] * h, stage, thrust_on, p)
+        rhs_into(t + C_EXTRA[s] * h, stage, thrust_on, p, k[N_STAGES + 1 + s])
     big_f = np.empty((INTERPOLATOR_POWER, n))
     delta = y_new - y_old
     big_f[0] = delta
@@ -181,8 +188,7 @@ def integrate_segment(
             h_step = t_new - t
             y_new = _step(t, y, f, h_step, thrust_on, p, ks, work)
             n_rhs += N_STAGES
-            scale = atol + np.maximum(np.abs(y), np.abs(y_new)) * rtol
-            err = _error_norm(ks, h_step, scale)
+            err = _error_norm(ks, h_step, y, y_new, rtol, atol)
             if not math.isfinite(err):
                 h = h_step * MIN_FACTOR
                 rejected = True
