@@ -55,6 +55,7 @@ from numba import njit
 import slenderflight as sf
 from slenderflight.dynamics import rhs
 from slenderflight.integrate.dop853_tables import N_STAGES, A, B
+from slenderflight.integrate.radau import jacobian
 from slenderflight.linearize import structural_modes
 from slenderflight.simulation import initial_state
 from slenderflight.sweep import FlightJob, run_flights
@@ -74,15 +75,30 @@ OPTIONS = {
 }
 
 
-def dop853_imaginary_stability() -> float:
-    """Largest ``y`` with ``|R(i y')| <= 1`` for all ``0 <= y' <= y`` (DOP853 tableau)."""
+def dop853_stability_radius(direction: complex = 1j) -> float:
+    """Largest ``r`` with ``|R(r' d)| <= 1`` for all ``0 <= r' <= r`` along the unit direction
+    ``d`` of the complex plane (DOP853 tableau; ``d = 1j`` is the imaginary axis)."""
     a, b = A[:N_STAGES, :N_STAGES], B[:N_STAGES]
     eye, ones = np.eye(N_STAGES), np.ones(N_STAGES)
-    for y in np.arange(0.001, 10.0, 0.001):
-        z = 1j * y
+    d = direction / abs(direction)
+    for r in np.arange(0.001, 10.0, 0.001):
+        z = r * d
         if abs(1.0 + z * b @ np.linalg.solve(eye - z * a, ones)) > 1.0 + 1e-12:
-            return float(y - 0.001)
+            return float(r - 0.001)
     return 10.0
+
+
+def dop853_imaginary_stability() -> float:
+    """DOP853's stability bound on the imaginary axis, ``|h omega| <= 5.960``."""
+    return dop853_stability_radius(1j)
+
+
+def explicit_floor_step(eigenvalues: np.ndarray) -> float:
+    """The longest step DOP853 is stable with for every eigenvalue of the Jacobian (the
+    stiffest ones: each against the stability radius along its own direction)."""
+    lam = eigenvalues[np.abs(eigenvalues) > 1e-3 * np.abs(eigenvalues).max()]
+    stiffest = lam[np.argsort(-np.abs(lam))[:8]]
+    return min(dop853_stability_radius(z) / abs(z) for z in stiffest)
 
 
 @njit(cache=True)
@@ -282,9 +298,14 @@ def stiff_table(args) -> None:
             f"  {method:>6} rtol 1e-7: {wall:7.3f} s, {traj.n_rhs:>9d} evaluations, "
             f"rigid-body states to {err:.1e} of their range"
         )
-    stab = dop853_imaginary_stability()
-    floor_evals = math.ceil(args.stiff_span * omega_max / stab) * 12
+    eigenvalues = np.linalg.eigvals(jacobian(0.0, initial_state(model), 1.0, model.arrays))
+    h_max = explicit_floor_step(eigenvalues)
+    floor_evals = math.ceil(args.stiff_span / h_max) * 12
     floor_time = floor_evals * compiled_rhs_cost(model)
+    print(
+        f"  the damped top modes are real eigenvalues down to "
+        f"{eigenvalues.real.min():.3g} 1/s: DOP853 is stable only for h <= {h_max:.3g} s"
+    )
     print(
         f"  explicit floor {floor_time:.3f} s ({floor_evals} evaluations); "
         f"DOP853 / floor = {walls['DOP853'] / floor_time:.1f}, "
@@ -295,16 +316,30 @@ def stiff_table(args) -> None:
 
 _MEMORY_CHILD = """
 import json, resource, sys, tracemalloc
+
+def peak_kb():
+    # VmHWM, reset below: ru_maxrss would keep the parent's peak from before the exec
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1])
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+try:
+    with open("/proc/self/clear_refs", "w") as refs:
+        refs.write("5")  # reset the peak resident set size to the current one
+except OSError:
+    pass
 import slenderflight as sf
 rate, span, trace = float(sys.argv[1]), float(sys.argv[2]), sys.argv[3] == "trace"
 model = sf.assemble(sf.paper_case(2))
 sf.simulate(model, max_time=0.01)
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak_kb()
 if trace:
     tracemalloc.start()
 traj = sf.simulate(model, max_time=span, sample_rate=rate)
 traced = tracemalloc.get_traced_memory()[1] / 2**20 if trace else float("nan")
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+after = peak_kb()
 print(json.dumps({"before_kb": before, "after_kb": after, "samples": int(traj.t.size),
                   "traced_peak_mb": traced, "n_rhs": int(traj.n_rhs),
                   "array_mb": traj.y.nbytes / 2**20}))
@@ -318,7 +353,9 @@ def peak_memory() -> None:
     print("\npeak memory, the example (2 modes), separate processes:")
     # a first child fills the Numba cache, so that no measured child compiles (compiling
     # raises the peak RSS above anything the flight itself needs)
-    subprocess.run([sys.executable, "-c", _MEMORY_CHILD, "1", "0.01", ""], check=True)
+    subprocess.run(
+        [sys.executable, "-c", _MEMORY_CHILD, "1", "0.01", ""], check=True, capture_output=True
+    )
     for rate, span, trace in ((1.0, 130.0, False), (1000.0, 130.0, False), (1000.0, 20.0, True)):
         out = subprocess.run(
             [sys.executable, "-c", _MEMORY_CHILD, str(rate), str(span), "trace" * trace],
