@@ -29,6 +29,12 @@ def make_model(n_modes: int = 2, **changes) -> sf.Model:
     return sf.assemble(sf.case_from_dict(case_dict(n_modes, **changes)))
 
 
+def states_on_grid(traj: sf.Trajectory, grid: np.ndarray) -> np.ndarray:
+    """The samples of ``traj`` at the times of ``grid`` (rounded to 1e-9 s), event samples
+    left out, so that two trajectories with different event times can be compared."""
+    return traj.y[np.isin(np.round(traj.t, 9), np.round(grid, 9))]
+
+
 def structural_frequencies(model: sf.Model) -> np.ndarray:
     """Free-free natural frequencies [rad/s] of the structure at rest (linearised).
 

@@ -14,7 +14,7 @@ import scipy.integrate._ivp.dop853_coefficients as scipy_tables
 import slenderflight as sf
 from slenderflight.integrate import dop853_tables as ours
 
-from conftest import make_model
+from conftest import make_model, states_on_grid
 
 
 def test_tables_are_dop853():
@@ -47,8 +47,8 @@ def test_compiled_matches_scipy(n_modes):
     tb = np.array([e.t for e in b.events if e.kind == "contact"])
     np.testing.assert_allclose(ta, tb, atol=1e-8)
     grid = np.round(np.arange(0.0, 0.8 + 1e-9, 0.01), 9)
-    ya = a.y[np.isin(np.round(a.t, 9), grid)]
-    yb = b.y[np.isin(np.round(b.t, 9), grid)]
+    ya = states_on_grid(a, grid)
+    yb = states_on_grid(b, grid)
     assert ya.shape == yb.shape == (grid.size, model.layout.n_state)
     scale = np.abs(yb).max(axis=0) + 1e-6
     assert (np.abs(ya - yb) / scale).max() < 1e-6

@@ -16,7 +16,7 @@ from slenderflight.integrate.radau import jacobian, lu_factor, lu_solve
 from slenderflight.paper_case import paper_case_dict
 from slenderflight.simulation import initial_state
 
-from conftest import make_model
+from conftest import make_model, states_on_grid
 
 
 @pytest.mark.parametrize("dtype", [float, complex])
@@ -79,8 +79,8 @@ def test_radau_matches_dop853_through_contacts():
     tb = np.array([e.t for e in b.events if e.kind == "contact"])
     np.testing.assert_allclose(ta, tb, atol=1e-8)
     grid = np.round(np.arange(0.0, 0.8 + 1e-9, 0.01), 9)
-    ya = a.y[np.isin(np.round(a.t, 9), grid)]
-    yb = b.y[np.isin(np.round(b.t, 9), grid)]
+    ya = states_on_grid(a, grid)
+    yb = states_on_grid(b, grid)
     assert ya.shape == yb.shape == (grid.size, model.layout.n_state)
     scale = np.abs(yb).max(axis=0) + 1e-6
     assert (np.abs(ya - yb) / scale).max() < 1e-5

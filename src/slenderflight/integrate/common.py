@@ -87,6 +87,16 @@ def state_at(kind, dense, y_old, x):
 
 
 @njit(cache=True)
+def output_buffers(samples, t0, n):
+    """``(out_y, apo_t, apo_y, k_sample)``: room for every sample and up to
+    ``MAX_APOGEES`` apogees of a segment of ``n`` states, and the first sample after ``t0``."""
+    k_sample = 0
+    while k_sample < samples.size and samples[k_sample] <= t0:
+        k_sample += 1
+    return np.empty((samples.size, n)), np.empty(MAX_APOGEES), np.empty((MAX_APOGEES, n)), k_sample
+
+
+@njit(cache=True)
 def validity_margin(y, p, limits):
     """``1 - max(|delta| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``, where
     ``delta`` is the joint deflection from its neutral (offset) angle and ``alpha_j`` is taken

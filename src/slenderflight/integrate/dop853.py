@@ -17,12 +17,12 @@ from numba import njit
 from slenderflight.dynamics import rhs, rhs_into
 from slenderflight.integrate.common import (
     DOP853_DENSE,
-    MAX_APOGEES,
     after_step,
     any_crossed,
     event_directions,
     event_values,
     initial_step,
+    output_buffers,
     state_at,
 )
 from slenderflight.integrate.dop853_tables import (
@@ -151,9 +151,7 @@ def integrate_segment(
     """
     n = y0.size
     direction = event_directions(directions)
-    out_y = np.empty((samples.size, n))
-    apo_t = np.empty(MAX_APOGEES)
-    apo_y = np.empty((MAX_APOGEES, n))
+    out_y, apo_t, apo_y, k_sample = output_buffers(samples, t0, n)
     n_apo = 0
     ks = np.empty((N_STAGES + 4, n))
     work = np.empty(n)  # stage input state, reused
@@ -168,9 +166,6 @@ def integrate_segment(
         h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7)
         n_rhs += 1
     g_old = event_values(y, p, limits, levels, offset)
-    k_sample = 0
-    while k_sample < samples.size and samples[k_sample] <= t0:
-        k_sample += 1
     n_out = 0
     steps = 0
     while t < t_bound:

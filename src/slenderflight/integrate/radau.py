@@ -31,12 +31,12 @@ from numba import njit
 from slenderflight.dynamics import rhs
 from slenderflight.integrate.common import (
     COLLOCATION,
-    MAX_APOGEES,
     after_step,
     collocation_state,
     event_directions,
     event_values,
     initial_step,
+    output_buffers,
     rms_norm,
 )
 
@@ -271,9 +271,7 @@ def integrate_segment(
     returns of :func:`slenderflight.integrate.dop853.integrate_segment`."""
     n = y0.size
     direction = event_directions(directions)
-    out_y = np.empty((samples.size, n))
-    apo_t = np.empty(MAX_APOGEES)
-    apo_y = np.empty((MAX_APOGEES, n))
+    out_y, apo_t, apo_y, k_sample = output_buffers(samples, t0, n)
     n_apo = 0
     work = np.empty(n)
     newton_tol = max(10.0 * EPS / rtol, min(0.03, rtol**0.5))
@@ -301,9 +299,6 @@ def integrate_segment(
     h_old = 1.0
     z0 = np.zeros((3, n))
     g_old = event_values(y, p, limits, levels, offset)
-    k_sample = 0
-    while k_sample < samples.size and samples[k_sample] <= t0:
-        k_sample += 1
     n_out = 0
     steps = 0
     while t < t_bound:
