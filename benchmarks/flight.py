@@ -153,6 +153,8 @@ def span_table(args) -> dict:
         for name, kw in OPTIONS.items():
             if name == "naive" and n not in args.naive_modes:
                 continue
+            if name == "scipy" and n not in args.scipy_modes:
+                continue
             repeats = args.repeats if name == "compiled" else 1  # the slower ones: once
             wall, traj = _timed(model, repeats, max_time=args.span, **kw)
             rows[name] = (wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0]))
@@ -397,6 +399,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="compiled runs (median)")
     parser.add_argument("--modes", type=int, nargs="+", default=[1, 2, 3, 5])
     parser.add_argument("--naive-modes", type=int, nargs="+", default=[1, 2, 3])
+    parser.add_argument("--scipy-modes", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--full-modes", type=int, nargs="+", default=[1, 2, 3])
     parser.add_argument("--accuracy-modes", type=int, nargs="+", default=[1])
     parser.add_argument("--stiff-modes", type=int, default=8)
