@@ -13,14 +13,14 @@ from typing import Any
 import tomli_w
 from pydantic import ValidationError
 
-from slenderflight.case import Case
+from slenderflight.case import Case, Solver
 
 
 class CaseError(ValueError):
     """A case file or dictionary that does not describe a valid case."""
 
 
-def _format_errors(err: ValidationError, source: str) -> str:
+def _format_errors(err: ValidationError, source: str, prefix: str = "") -> str:
     lines = [f"invalid case {source}:"]
     for item in err.errors():
         value = item.get("input")
@@ -28,7 +28,7 @@ def _format_errors(err: ValidationError, source: str) -> str:
         # a uniform-or-table field reports both union branches; keep the one the user meant
         if tags and ("Table" in tags[0]) != isinstance(value, dict):
             continue
-        loc = ".".join(str(part) for part in item["loc"] if not _is_union_tag(part))
+        loc = prefix + ".".join(str(part) for part in item["loc"] if not _is_union_tag(part))
         msg = item["msg"]
         if item["type"] == "extra_forbidden":
             msg = "unknown key (not part of the case schema)"
@@ -50,6 +50,16 @@ def case_from_dict(data: dict[str, Any], source: str = "<dict>") -> Case:
         return Case.model_validate(data)
     except ValidationError as err:
         raise CaseError(_format_errors(err, source)) from None
+
+
+def solver_with(solver: Solver, **changes: Any) -> Solver:
+    """``solver`` with the keyword options of ``simulate``, validated like the case file's
+    ``[solver]`` block (same ranges, same messages); ``None`` leaves a field as it is."""
+    data = {**solver.model_dump(), **{k: v for k, v in changes.items() if v is not None}}
+    try:
+        return Solver.model_validate(data)
+    except ValidationError as err:
+        raise CaseError(_format_errors(err, "options", prefix="solver.")) from None
 
 
 def load_case(path: str | Path) -> Case:

@@ -25,9 +25,9 @@ from functools import partial
 import numpy as np
 
 from slenderflight.assembly import Model
-from slenderflight.case import COMPILED_METHODS
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
 from slenderflight.integrate.common import validity_margin
+from slenderflight.io import solver_with
 from slenderflight.joint import boundaries, region_name, region_of, regions_of
 from slenderflight.results import Event, Status, Trajectory
 
@@ -91,25 +91,26 @@ def simulate(
 ) -> Trajectory:
     """Fly ``model`` from its initial state until ground impact or ``max_time``.
 
-    Options left at None take the case's ``[solver]`` values. ``backend`` is ``"compiled"``
-    (``method`` DOP853 or Radau, in compiled code) or ``"scipy"`` (``solve_ivp`` with
-    ``method``). ``progress`` is
-    called with the simulated time every few thousand steps. ``rhs_function`` (SciPy
+    Options left at None take the case's ``[solver]`` values; the others are validated
+    against the same ranges (a :class:`~slenderflight.io.CaseError` names the field).
+    ``backend`` is ``"compiled"`` (``method`` DOP853 or Radau, in compiled code) or
+    ``"scipy"`` (``solve_ivp`` with ``method``). ``progress`` is called with the simulated
+    time every few thousand steps. ``rhs_function`` (SciPy
     back-end only) replaces the right-hand side with another implementation of the same
     signature as :func:`slenderflight.dynamics.rhs`, e.g. a benchmark baseline.
     """
-    opts = model.case.solver
-    backend = backend or opts.backend
-    method = method or opts.method
-    if backend == "compiled" and method not in COMPILED_METHODS:
-        raise ValueError(
-            f"solver.method {method!r} needs solver.backend = 'scipy'; the compiled back-end "
-            f"has {' and '.join(COMPILED_METHODS)}"
-        )
-    rtol = opts.rtol if rtol is None else rtol
-    atol = opts.atol if atol is None else atol
-    t_max = opts.max_time if max_time is None else max_time
-    rate = opts.sample_rate if sample_rate is None else sample_rate
+    # keyword options are checked against the [solver] schema's ranges
+    opts = solver_with(
+        model.case.solver,
+        backend=backend,
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        max_time=max_time,
+        sample_rate=sample_rate,
+    )
+    backend, method, rtol, atol = opts.backend, opts.method, opts.rtol, opts.atol
+    t_max, rate = opts.max_time, opts.sample_rate
     # the angle-of-attack limit guards the linear aerodynamics; in vacuum it means nothing
     alpha_limit = math.radians(opts.max_angle_of_attack_deg)
     limits = np.array(

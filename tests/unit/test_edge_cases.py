@@ -107,3 +107,20 @@ def test_regions_of_arrays_decide_like_one_state(half_width):
     rate = np.concatenate([rng.normal(size=200), [1.0, 1.0, -1.0, -1.0, 0.0, 0.0, 0.0]])
     expected = [region_of(d, r, h) for d, r in zip(delta, rate, strict=True)]
     np.testing.assert_array_equal(regions_of(delta, rate, h), expected)
+
+
+@pytest.mark.parametrize(
+    ("option", "value", "field"),
+    [
+        ("rtol", 0.5, "solver.rtol"),
+        ("atol", 0.0, "solver.atol"),
+        ("max_time", -1.0, "solver.max_time"),
+        ("method", "LSODA", "solver"),
+    ],
+)
+def test_simulate_options_are_validated_like_the_case(option, value, field):
+    """Keyword options of simulate() get the [solver] block's ranges and messages, not a
+    ZeroDivisionError or a NaN trajectory from deep inside an integrator."""
+    model = make_model(0)
+    with pytest.raises(sf.CaseError, match=field):
+        sf.simulate(model, **{option: value})

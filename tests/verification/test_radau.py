@@ -12,6 +12,7 @@ import pytest
 
 import slenderflight as sf
 from slenderflight.dynamics import rhs
+from slenderflight.integrate.compiled import run_segment
 from slenderflight.integrate.radau import jacobian, lu_factor, lu_solve
 from slenderflight.paper_case import paper_case_dict
 from slenderflight.simulation import initial_state
@@ -114,3 +115,31 @@ def test_radau_steps_over_damped_stiff_modes():
         eta = model.layout.eta(j)
         tip_a, tip_ref = a.y[:, eta] @ p.tip_phi[j, :8], ref.y[:, eta] @ p.tip_phi[j, :8]
         assert np.abs(tip_a - tip_ref).max() < 1e-5 * np.abs(tip_ref).max()
+
+
+def test_singular_iteration_matrix_gives_a_non_finite_solve():
+    """A zero pivot is left for the step control to reject: the solve returns non-finite
+    numbers instead of raising (the kernel then shrinks the step)."""
+    for dtype in (float, complex):
+        lu, piv = lu_factor(np.array([[1.0, 2.0], [2.0, 4.0]], dtype=dtype))
+        x = lu_solve(lu, piv, np.array([1.0, 1.0], dtype=dtype))
+        assert not np.all(np.isfinite(x))
+
+
+@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+def test_kernels_stop_on_a_non_finite_start(method):
+    """A non-finite state makes the first step size NaN; both kernels must stop with the
+    round-off failure rather than loop on comparisons that NaN never satisfies. An empty
+    span returns at once."""
+    model = make_model(1)
+    y0 = initial_state(model)
+    samples = np.array([0.01])
+    limits = np.array([1.0, 1.0, 1.0])
+    kw = {"rtol": 1e-7, "atol": 1e-9, "samples": samples, "limits": limits, "watch": []}
+    bad = y0.copy()
+    bad[5] = np.nan
+    seg = run_segment(model, 0.0, bad, 0.01, 1.0, first_step=None, method=method, **kw)
+    assert seg.failed and seg.t.size == 0
+    empty = run_segment(model, 0.3, y0, 0.3, 1.0, first_step=None, method=method, **kw)
+    assert empty.event == -1 and empty.t_end == 0.3 and not empty.failed
+    np.testing.assert_array_equal(empty.y_end, y0)

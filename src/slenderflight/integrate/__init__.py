@@ -34,7 +34,8 @@ class Segment:
     a grid point); ``apogee_t``/``apogee_y`` the apogees met; ``event`` the index of the
     terminal event that ended it (-1 if it reached ``t_bound``), at ``t_end``/``y_end``.
     ``paused`` means the integrator returned early (for progress reports); resuming from
-    ``t_end``, ``y_end`` with ``first_step = last_step`` continues the same step sequence.
+    ``t_end``, ``y_end`` with ``first_step = last_step`` continues the same step sequence
+    with DOP853 (Radau restarts its Jacobian and step controller there).
     """
 
     t: np.ndarray

@@ -39,7 +39,10 @@ def rms_norm(v, scale):
 
 @njit(cache=True)
 def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
-    """First step for a method whose local error is ``O(h^(order + 1))`` (HNW I, II.4)."""
+    """First step for a method whose local error is ``O(h^(order + 1))`` (HNW I, II.4);
+    0 for an empty span (the kernels then take no step)."""
+    if span <= 0.0:
+        return 0.0
     scale = atol + np.abs(y) * rtol
     d0 = rms_norm(y, scale)
     d1 = rms_norm(f, scale)
@@ -52,6 +55,13 @@ def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
     else:
         h1 = (0.01 / max(d1, d2)) ** (1.0 / (order + 1.0))
     return min(100.0 * h0, h1, span)
+
+
+@njit(cache=True)
+def smallest_step(t, span):
+    """The step below which a kernel gives up: 10 ulps of ``t``, and at least 1e-12 of the
+    segment's span (near ``t = 0`` an ulp is a denormal, and ``1 / h`` would overflow)."""
+    return max(10.0 * abs(np.nextafter(t, np.inf) - t), 1e-12 * span)
 
 
 @njit(cache=True)

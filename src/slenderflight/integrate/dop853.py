@@ -23,6 +23,7 @@ from slenderflight.integrate.common import (
     event_values,
     initial_step,
     output_buffers,
+    smallest_step,
     state_at,
 )
 from slenderflight.integrate.dop853_tables import (
@@ -174,8 +175,8 @@ def integrate_segment(
             return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h
         rejected = False
         while True:
-            min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-            if h < min_step:
+            min_step = smallest_step(t, span)
+            if not h >= min_step:  # also a NaN step (a non-finite start)
                 return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h
             t_new = t + h
             if t_new > t_bound:

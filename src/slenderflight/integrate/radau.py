@@ -7,10 +7,12 @@ Ordinary Differential Equations II*, Sec. IV.8, organised as their RADAU5 and Sc
 * the stage equations are solved by simplified Newton iterations in the eigenbasis of the
   Runge-Kutta matrix (one real and one complex linear system of the state's size per
   iteration, at most 6 iterations, convergence judged by the contraction rate);
-* the Jacobian is the **complex-step derivative** of the right-hand side (exact to
-  round-off, one complex evaluation per state; counted as evaluations in ``n_rhs``). It is
-  reused over steps and recomputed only when Newton converges slowly; the iteration
-  matrices are refactorised only when the step changes by more than 20 %;
+* the Jacobian is the **complex-step derivative** of the right-hand side (one complex
+  evaluation per state, counted in ``n_rhs``; exact to round-off except that the air
+  density is read at the real altitude, so its altitude gradient is left out, which slows
+  Newton at most). It is reused over steps and recomputed only when Newton converges
+  slowly; the step and its factorised iteration matrices are kept while the predicted
+  step factor is below 1.2 (as in SciPy: a predicted decrease waits for a rejection);
 * the error is the third-order embedded estimate filtered by ``(I - h gamma J)^-1`` (stiff
   components do not inflate it), with Gustafsson's predictive step control;
 * the continuous extension is the collocation cubic through the stages.
@@ -38,6 +40,7 @@ from slenderflight.integrate.common import (
     initial_step,
     output_buffers,
     rms_norm,
+    smallest_step,
 )
 
 S6 = 6.0**0.5
@@ -116,7 +119,10 @@ def lu_factor(a):
 
 @njit(cache=True)
 def lu_solve(lu, piv, b):
-    """Solve ``a x = b`` from :func:`lu_factor`'s ``(lu, piv)``; returns a new ``x``."""
+    """Solve ``a x = b`` from :func:`lu_factor`'s ``(lu, piv)``; returns a new ``x``.
+
+    A zero pivot gives NaN from there on (not an exception), for the step control to
+    reject."""
     n = b.size
     x = b.copy()
     for k in range(n):
@@ -131,7 +137,10 @@ def lu_solve(lu, piv, b):
     for i in range(n - 1, -1, -1):
         for k in range(i + 1, n):
             x[i] -= lu[i, k] * x[k]
-        x[i] /= lu[i, i]
+        if lu[i, i] == 0.0:
+            x[i] = np.nan
+        else:
+            x[i] /= lu[i, i]
     return x
 
 
@@ -289,7 +298,7 @@ def integrate_segment(
     jac = jacobian(t, y, thrust_on, p)
     n_rhs += n
     current_jac = True
-    lu_r, piv_r, lu_c, piv_c = _iteration_matrices(jac, h_abs)
+    lu_r, piv_r, lu_c, piv_c = _iteration_matrices(jac, 1.0)  # types only; not valid yet
     lu_valid = False
     # the last step's collocation cubic, to extrapolate the next step's starting guess
     dense = np.zeros((3, n))
@@ -305,14 +314,14 @@ def integrate_segment(
         steps += 1
         if steps > max_steps:
             return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h_abs
-        min_step = 10.0 * abs(np.nextafter(t, np.inf) - t)
-        if h_abs < min_step:
+        min_step = smallest_step(t, t_bound - t0)
+        if not h_abs >= min_step:  # also a NaN step (a non-finite start)
             h_abs = min_step
             h_abs_old = -1.0
             err_old = -1.0
         rejected = False
         while True:
-            if h_abs < min_step:
+            if not h_abs >= min_step:
                 return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h_abs
             t_new = t + h_abs
             if t_new > t_bound:
