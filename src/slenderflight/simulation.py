@@ -234,11 +234,7 @@ def simulate(
     del times, states  # the pieces; at most two copies of the samples are alive at once
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
-    regions = regions_of(
-        y_all[:, 3] - y_all[:, 2] - p.joint_offset,
-        y_all[:, nd + 3] - y_all[:, nd + 2],
-        p.joint_half_width,
-    )
+    regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_half_width)
     return Trajectory(
         model=model,
         t=t_all,
@@ -253,8 +249,13 @@ def simulate(
     )
 
 
+def _deflection_and_rate(y: np.ndarray, nd: int, p):
+    """Joint deflection from its neutral angle and its rate, of one state or of rows."""
+    return y[..., 3] - y[..., 2] - p.joint_offset, y[..., nd + 3] - y[..., nd + 2]
+
+
 def _region(y: np.ndarray, nd: int, p) -> int:
-    return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_half_width)
+    return region_of(*_deflection_and_rate(y, nd, p), p.joint_half_width)
 
 
 def _restart_step(span: float) -> float | None:

@@ -228,6 +228,7 @@ def after_step(
     g_old,
     g_new,
     direction,
+    crossing,
     samples,
     k_sample,
     out_y,
@@ -244,13 +245,15 @@ def after_step(
     t``) and find its first terminal event.
 
     ``dense`` is the step's continuous extension (any shape when the step holds no sample and
-    no sign change). Writes into ``out_y`` and ``apo_t``/``apo_y``; returns ``(k_sample, n_out,
-    n_apo, hit, t_hit)``, with ``hit = -1`` when no terminal event falls in the step.
+    no sign change); ``crossing`` is ``any_crossed(g_old, g_new, direction)``, which the
+    kernel needs first to decide whether to build ``dense``. Writes into ``out_y`` and
+    ``apo_t``/``apo_y``; returns ``(k_sample, n_out, n_apo, hit, t_hit)``, with ``hit = -1``
+    when no terminal event falls in the step.
     """
     n_ev = g_old.size
     t_hit = np.inf
     hit = -1
-    if any_crossed(g_old, g_new, direction):
+    if crossing:
         for e in range(n_ev):
             if e == APOGEE or not crossed(e, g_old[e], g_new[e], direction[e]):
                 continue

@@ -156,6 +156,7 @@ def integrate_segment(
     n_apo = 0
     ks = np.empty((N_STAGES + 4, n))
     work = np.empty(n)  # stage input state, reused
+    no_dense = np.empty((0, 0))  # steps without a sample or a sign change build no extension
     t = t0
     y = y0.copy()
     f = rhs(t, y, thrust_on, p)
@@ -199,8 +200,9 @@ def integrate_segment(
             rejected = True
         g_new = event_values(y_new, p, limits, levels, offset)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
-        big_f = np.empty((0, 0))
-        if has_sample or any_crossed(g_old, g_new, direction):
+        crossing = any_crossed(g_old, g_new, direction)
+        big_f = no_dense
+        if has_sample or crossing:
             big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work)
             n_rhs += 3
         k_sample, n_out, n_apo, hit, t_hit = after_step(
@@ -214,6 +216,7 @@ def integrate_segment(
             g_old,
             g_new,
             direction,
+            crossing,
             samples,
             k_sample,
             out_y,

@@ -34,6 +34,7 @@ from slenderflight.dynamics import rhs
 from slenderflight.integrate.common import (
     COLLOCATION,
     after_step,
+    any_crossed,
     collocation_state,
     event_directions,
     event_values,
@@ -320,6 +321,7 @@ def integrate_segment(
             h_abs_old = -1.0
             err_old = -1.0
         rejected = False
+        newton_scale = atol + np.abs(y) * rtol  # the same for every retry of this step
         while True:
             if not h_abs >= min_step:
                 return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h_abs
@@ -334,7 +336,6 @@ def integrate_segment(
                     z0[i] = guess - y
                 else:
                     z0[i] = 0.0
-            scale = atol + np.abs(y) * rtol
             converged = False
             iterations = 0
             rate = -1.0
@@ -344,7 +345,19 @@ def integrate_segment(
                     lu_r, piv_r, lu_c, piv_c = _iteration_matrices(jac, h)
                     lu_valid = True
                 converged, iterations, z, rate, used = _solve_collocation(
-                    t, y, h, z0, scale, newton_tol, lu_r, piv_r, lu_c, piv_c, thrust_on, p, work
+                    t,
+                    y,
+                    h,
+                    z0,
+                    newton_scale,
+                    newton_tol,
+                    lu_r,
+                    piv_r,
+                    lu_c,
+                    piv_c,
+                    thrust_on,
+                    p,
+                    work,
                 )
                 n_rhs += used
                 if not converged:
@@ -413,6 +426,7 @@ def integrate_segment(
             g_old,
             g_new,
             direction,
+            any_crossed(g_old, g_new, direction),
             samples,
             k_sample,
             out_y,
