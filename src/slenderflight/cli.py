@@ -209,14 +209,14 @@ def cmd_stability(args) -> int:
 def cmd_reproduce(args) -> int:
     """Every table and figure of the paper, beside the paper's numbers, as a report."""
     from slenderflight.report import write_report
-    from slenderflight.reproduce import Plan, run
+    from slenderflight.reproduce import Plan, distinct_flights, run
 
     if args.workers is not None and args.workers < 1:
         raise CaseError(f"--workers must be >= 1; got {args.workers}")
     plan = Plan.full()
-    n_jobs = len(plan.jobs())
+    n_flights = len(distinct_flights(plan.jobs())[0])
     print(
-        f"reproducing the paper: stability sweep, then {n_jobs} flights (progress on stderr)",
+        f"reproducing the paper: stability sweep, then {n_flights} flights (progress on stderr)",
         flush=True,
     )
     start = time.perf_counter()

@@ -40,6 +40,7 @@ SEA_LEVEL_DENSITY = 1.225  # kg/m^3
 LIFT_SCALE = 0.28314  # calibrated: two modes per section give U_div = 2475 m/s (paper Table 5)
 
 SECTION_LENGTH = 2.5  # m
+GRAVITY = 9.80665  # m/s^2, standard gravity
 AFT_MASS_PER_LENGTH = 10.0  # kg/m  (25 kg)
 FORWARD_MASS_PER_LENGTH = 30.0  # kg/m  (75 kg)
 BENDING_STIFFNESS = 3.33e5  # N m^2
@@ -114,7 +115,7 @@ def paper_case_dict(n_modes: int = 2, **lift_options) -> dict:
     return {
         "schema_version": 1,
         "name": "paper-test-case",
-        "gravity": 9.80665,
+        "gravity": GRAVITY,
         "sections": [
             {
                 "name": "aft",

@@ -1,9 +1,10 @@
 """write_report(reproduction, directory): the paper-reproduction report (presentation only).
 
 Writes ``report.md`` (Markdown that refers to the PNG figures beside it), ``data/*.csv``
-(every table, ours beside the paper's with relative differences), ``data/*.nc`` (the kept
-flight histories and the eigenvalue sweep) and the figures. Every number in the text is
-computed from the reproduction; the paper's values come from :mod:`paper_results`.
+(the paper's tables, ours beside the paper's with relative differences), ``data/*.nc`` (the
+kept flight histories and the eigenvalue sweep) and the figures. Every number of ours in the
+text is computed from the reproduction; the paper's values in the tables come from
+:mod:`paper_results` (a few are also quoted in the prose).
 """
 
 from __future__ import annotations
@@ -161,9 +162,9 @@ def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) ->
         for r in readings.values()
     ]
     lines += [_md(pd.DataFrame(rows)), ""]
-    lines += _which_reading(rep, scores, consistency, t6)
+    lines += _which_reading(scores, consistency)
     lines += _table5_section(rep, t5, figures)
-    lines += _fig5_section(rep, f5, f5d, figures)
+    lines += _fig5_section(f5, f5d, figures)
     lines += _table6_section(t6, figures)
     lines += _table7_section(rep, t7, figures)
     lines += _conclusions(rep, t6, t7, f5d, scores)
@@ -182,15 +183,17 @@ def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) ->
         "",
         "## Data",
         "",
-        "`data/*.csv` holds every table above with the paper's values and the relative "
-        "differences; `data/*.nc` the kept flight histories (Fig. 5 flights and the Fig. 6 "
-        "flight) and the eigenvalue sweep.",
+        "`data/*.csv` holds Tables 5-7, the Fig. 5 flights and differences, the reading "
+        "scores and the paper's self-consistency check, with the paper's values and the "
+        "relative differences (the freeplay gain, the Table 7 families and the sign rule are "
+        "in this report only); `data/*.nc` the kept flight histories (Fig. 5 flights and "
+        "the Fig. 6 flight) and the eigenvalue sweep.",
         "",
     ]
     return "\n".join(lines)
 
 
-def _which_reading(rep, scores, consistency, t6) -> list[str]:
+def _which_reading(scores, consistency) -> list[str]:
     gains = consistency["implied_velocity_gain_m_s"]
     ratio = consistency["height_over_g_t2_8"]
     printed_gain = velocity_gain(30_000.0)
@@ -413,7 +416,7 @@ def _table5_section(rep, t5, figures) -> list[str]:
     return lines
 
 
-def _fig5_section(rep, f5, f5d, figures) -> list[str]:
+def _fig5_section(f5, f5d, figures) -> list[str]:
     lines = [
         "## Fig. 5: mode count, rigid sections, linear spring",
         "",

@@ -12,10 +12,11 @@ distribution, its calibration and the structure are those of the built-in case t
 
 from __future__ import annotations
 
+import json
 import math
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -23,7 +24,13 @@ import pandas as pd
 from slenderflight import paper_results as paper
 from slenderflight.assembly import assemble
 from slenderflight.case import Case
-from slenderflight.paper_case import paper_case
+from slenderflight.paper_case import (
+    AFT_MASS_PER_LENGTH,
+    FORWARD_MASS_PER_LENGTH,
+    GRAVITY,
+    SECTION_LENGTH,
+    paper_case,
+)
 from slenderflight.stability import StabilityResult, divergence_by_modes, stability
 from slenderflight.sweep import FlightJob, FlightRecord, default_workers, run_flights
 
@@ -363,7 +370,7 @@ class Reproduction:
                 }
             )
         frame = pd.DataFrame(rows)
-        g = 9.80665
+        g = GRAVITY
         frame["height_over_g_t2_8"] = frame["max_height_m"] / (
             g * frame["flight_time_s"] ** 2 / 8.0
         )
@@ -463,7 +470,7 @@ def paper_self_consistency() -> pd.DataFrame:
     what impulse the paper's flights had; the printed 30 kN for 5 s on 100 kg would give
     about 1500 m/s less gravity losses.
     """
-    g = 9.80665
+    g = GRAVITY
     rows = []
     for angle, cols in sorted(paper.TABLE6.items()):
         rng, height, t = cols["linear"]
@@ -481,9 +488,21 @@ def paper_self_consistency() -> pd.DataFrame:
 
 def velocity_gain(thrust_force: float, burn_time: float = 5.0, launch_angle_deg: float = 45.0):
     """Velocity gain of a straight burn along the launch direction, with gravity loss [m/s]."""
-    g = 9.80665
-    mass = 100.0
+    g = GRAVITY
+    mass = (AFT_MASS_PER_LENGTH + FORWARD_MASS_PER_LENGTH) * SECTION_LENGTH  # 100 kg
     return (thrust_force / mass - g * math.sin(math.radians(launch_angle_deg))) * burn_time
+
+
+def distinct_flights(jobs: list[FlightJob]) -> tuple[list[FlightJob], dict[Hashable, Hashable]]:
+    """The jobs that fly distinct flights, and for every job's key the key of the job that
+    flies its flight. Two jobs are the same flight when their cases differ only in the name
+    and they keep the same history (e.g. a linear spring under two dead-band conventions)."""
+    first: dict[tuple[str, bool], FlightJob] = {}
+    flown_by = {}
+    for job in jobs:
+        identity = (json.dumps(job.case.model_dump(exclude={"name"}), sort_keys=True), job.history)
+        flown_by[job.key] = first.setdefault(identity, job).key
+    return list(first.values()), flown_by
 
 
 def run(
@@ -505,10 +524,11 @@ def run(
     stability_time = time.perf_counter() - start
     workers = default_workers() if workers is None else workers
     start = time.perf_counter()
-    records = run_flights(plan.jobs(), workers=workers, progress=progress)
+    flights, flown_by = distinct_flights(plan.jobs())
+    flown = {rec.key: rec for rec in run_flights(flights, workers=workers, progress=progress)}
     return Reproduction(
         plan=plan,
-        records={rec.key: rec for rec in records},
+        records={key: replace(flown[source], key=key) for key, source in flown_by.items()},
         stability=result,
         divergence_by_modes=divergence,
         flight_wall_time=time.perf_counter() - start,

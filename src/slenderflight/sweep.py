@@ -122,7 +122,7 @@ def run_flights(
 
     if workers == 1 or total <= 1:
         for job in jobs:
-            finished(_guarded(fly, job))
+            finished(_fly_guarded(job))
         return [records[k] for k in keys]
 
     context = multiprocessing.get_context("spawn")
@@ -148,8 +148,9 @@ def run_flights(
     return [records[k] for k in keys]
 
 
-def _guarded(function, job: FlightJob) -> FlightRecord:
+def _fly_guarded(job: FlightJob) -> FlightRecord:
+    """:func:`fly` in this process, a failure named by the flight's key as in the pool."""
     try:
-        return function(job)
+        return fly(job)
     except Exception as err:
         raise RuntimeError(f"flight {job.key!r} failed: {err}") from err

@@ -20,6 +20,7 @@ from slenderflight.reproduce import (
     THRUST_3KN_HALF_WIDTH,
     THRUST_3KN_ISA,
     Plan,
+    distinct_flights,
     paper_self_consistency,
     run,
     velocity_gain,
@@ -123,3 +124,19 @@ def test_reduced_fig5_differences_are_ratios_of_the_flights(reduced):
     assert diffs["linear vs freeplay (both elastic)"] == pytest.approx(
         f5["linear"] / f5["1 mode"] - 1
     )
+
+
+def test_full_plan_flies_shared_flights_once():
+    """The linear-spring Table 6 flights of the half-width reading are the 3 kN reading's
+    own (a linear spring has no dead band): 74 entries, 71 flights, and the cases of each
+    shared pair differ only in their names."""
+    jobs = Plan.full().jobs()
+    flights, flown_by = distinct_flights(jobs)
+    assert len(jobs) == 74 and len(flights) == 71
+    shared = {key: source for key, source in flown_by.items() if key != source}
+    assert sorted(k[3] for k in shared) == [10.0, 30.0, 50.0]
+    cases = {job.key: job.case for job in jobs}
+    for key, source in shared.items():
+        assert key[:3] == ("table6", "thrust-3kN-half-width", "linear")
+        assert cases[key] != cases[source]
+        assert cases[key].model_dump(exclude={"name"}) == cases[source].model_dump(exclude={"name"})
