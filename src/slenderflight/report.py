@@ -24,6 +24,7 @@ from slenderflight.reproduce import (
     PAPER_FREEPLAY_DEG,
     PAPER_SPEED,
     Reproduction,
+    distinct_flights,
     paper_self_consistency,
     velocity_gain,
 )
@@ -137,14 +138,15 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
 
 def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) -> str:
     plan = rep.plan
-    n_flights = len(rep.records)
+    n_flights = len(distinct_flights(plan.jobs())[0])
     total = rep.flight_wall_time + rep.stability_wall_time
     lines = [
         "# slenderflight: reproduction of the paper's results",
         "",
         f"Generated {datetime.date.today().isoformat()} by slenderflight {__version__} on "
         f"{platform.machine()} ({platform.system()}), {rep.workers} worker process(es). "
-        f"{n_flights} flights in {rep.flight_wall_time:.0f} s, stability analysis in "
+        f"{n_flights} flights ({len(rep.records)} table entries) in "
+        f"{rep.flight_wall_time:.0f} s, stability analysis in "
         f"{rep.stability_wall_time:.1f} s (total {total / 60:.1f} min). "
         f"Modes per section: {plan.n_modes} unless a row says otherwise.",
         "",
@@ -306,8 +308,9 @@ def _conclusions(rep, t6, t7, f5d, scores) -> list[str]:
                     else f"Under {main} the mode count changes the range by "
                     f"{100 * spread:.2f} % (the paper: negligible). "
                 )
-                + f"Rigid against elastic {_pct(rigid)} (paper about 2 %), linear against "
-                f"freeplay {_pct(linear)} (paper 5.5 %): "
+                + f"Rigid against elastic {_pct(rigid)} (paper about "
+                f"{100 * paper.FIG5_RIGID_VS_ELASTIC:.0f} %), linear against "
+                f"freeplay {_pct(linear)} (paper {100 * paper.FIG5_LINEAR_VS_FREEPLAY:.1f} %): "
                 + (
                     "both smaller than the paper's."
                     if len(smaller) == 2
@@ -391,15 +394,18 @@ def _family_shape(fam: pd.DataFrame, ballistic: pd.Series) -> str:
 
 def _table5_section(rep, t5, figures) -> list[str]:
     ours = rep.divergence_by_modes.get(rep.plan.n_modes)
+    paper_speed = paper.DIVERGENCE_SPEED["paper (present work)"]
+    haddadpour = paper.DIVERGENCE_SPEED["Haddadpour (ref. 7)"]
     lines = [
         "## Table 5 and Fig. 3: divergence speed, frequencies and damping",
         "",
         _md(t5, ".5g"),
         "",
-        f"At {rep.plan.n_modes} modes the agreement with the paper's 2475 m/s is by "
+        f"At {rep.plan.n_modes} modes the agreement with the paper's {paper_speed:.0f} m/s is by "
         "construction: it is the one number the reconstructed lift distribution is scaled "
         "to. The independent content is the rest of the table: how the divergence speed "
-        "converges with the mode count, and the 1.4 % gap to Haddadpour's 2511 m/s, which "
+        f"converges with the mode count, and the {100 * (1 - paper_speed / haddadpour):.1f} % gap "
+        f"to Haddadpour's {haddadpour:.0f} m/s, which "
         "the paper also reports. The flutter search found "
         + (
             "no flutter"

@@ -170,15 +170,7 @@ class Plan:
                     history=True,
                 )
             )
-            for angle in self.launch_angles_deg:
-                for joint, width in (("freeplay", paper.TABLE6_FREEPLAY_DEG), ("linear", 0.0)):
-                    case = r.case(
-                        n_modes=self.n_modes,
-                        freeplay_deg=width,
-                        launch_angle_deg=angle,
-                        **common,
-                    )
-                    jobs.append(FlightJob(("table6", r.name, joint, angle), case))
+            jobs += self._table6_jobs(r, self.launch_angles_deg, common)
             for ja in self.joint_angles_deg:
                 phase = math.isclose(ja, paper.FIG6_JOINT_ANGLE_DEG)
                 case = r.case(
@@ -191,16 +183,21 @@ class Plan:
                 )
                 jobs.append(FlightJob(("table7", r.name, ja), case, history=phase))
         for r in self.convention_readings:
-            for angle in self.convention_angles_deg:
-                for joint, width in (("freeplay", paper.TABLE6_FREEPLAY_DEG), ("linear", 0.0)):
-                    case = r.case(
-                        n_modes=self.n_modes,
-                        freeplay_deg=width,
-                        launch_angle_deg=angle,
-                        **common,
-                    )
-                    jobs.append(FlightJob(("table6", r.name, joint, angle), case))
+            jobs += self._table6_jobs(r, self.convention_angles_deg, common)
         return sorted(jobs, key=_expected_cost, reverse=True)
+
+    def _table6_jobs(self, reading: Reading, angles, common: dict) -> list[FlightJob]:
+        """Table 6 under ``reading``: freeplay and linear spring at each launch angle."""
+        return [
+            FlightJob(
+                ("table6", reading.name, joint, angle),
+                reading.case(
+                    n_modes=self.n_modes, freeplay_deg=width, launch_angle_deg=angle, **common
+                ),
+            )
+            for angle in angles
+            for joint, width in (("freeplay", paper.TABLE6_FREEPLAY_DEG), ("linear", 0.0))
+        ]
 
     @property
     def all_readings(self) -> tuple[Reading, ...]:
