@@ -237,6 +237,11 @@ class Solver(_Strict):
         default=0.1, le=1.0, description="|tip deflection| / length that stops the run"
     )
     max_switches: int = Field(default=100_000, ge=1, description="joint contact switches")
+    max_wall_time: PositiveFloat | None = Field(
+        default=None,
+        description="stop the flight (status 'wall_time') after this many seconds of wall "
+        "time; none by default",
+    )
 
     @model_validator(mode="after")
     def _bounded_output(self) -> Solver:

@@ -33,6 +33,8 @@ class Status(enum.Enum):
     LIMIT = "stopped: the state left the model's validity limits"
     FAILED = "stopped: the integrator failed (non-finite or unresolvable state)"
     MAX_SWITCHES = "stopped: more joint contact switches than solver.max_switches"
+    WALL_TIME = "stopped: the flight used up solver.max_wall_time"
+    INTERRUPTED = "stopped: interrupted (Ctrl-C)"
 
     @property
     def ok(self) -> bool:
