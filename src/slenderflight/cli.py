@@ -7,13 +7,23 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
 
 from slenderflight.assembly import assemble
-from slenderflight.io import CaseError, load_case, write_case
+from slenderflight.io import CaseError, case_to_toml, load_case
 from slenderflight.paper_case import paper_case
+
+DEFAULT_OUTPUT = "slenderflight-out"
+
+#: Exit statuses (README, "Statuses, exit codes and errors").
+EXIT_OK = 0  # the work is done; a flight ended at ground impact or at solver.max_time
+EXIT_USAGE = 2  # invalid case, command line or output path; nothing was done
+EXIT_STOPPED = 3  # the flight stopped early (limit, failure, switches, wall time); written
+EXIT_WRITE = 4  # writing the outputs failed (disk full, read-only, I/O error)
+EXIT_INTERRUPTED = 130  # Ctrl-C
 
 _UNITS = {
     "range_m": "m",
@@ -61,82 +71,211 @@ def format_summary(summary: dict) -> str:
     lines = []
     for key, value in summary.items():
         shown = f"{value:.6g}" if isinstance(value, float) else str(value)
-        unit = _UNITS.get(key, "")
+        unit = _UNITS.get(key, "") if value is not None else ""
+        if value is None:
+            shown = "-"
         lines.append(f"{key:<{width}}  {shown} {unit}".rstrip())
     return "\n".join(lines)
 
 
+class UsageError(Exception):
+    """A command line that cannot be run as given (exit status 2)."""
+
+
+class Interrupted(Exception):
+    """Ctrl-C; the message says what was kept (exit status 130)."""
+
+
 def _load(args) -> object:
     if getattr(args, "example", False):
+        if args.case is not None:
+            raise UsageError(
+                f"give a case file or --example, not both (got {args.case} and --example)"
+            )
         return paper_case()
     if args.case is None:
-        raise CaseError("give a case file (or --example for the built-in paper case)")
+        raise UsageError("give a case file (or --example for the built-in paper case)")
     return load_case(args.case)
+
+
+def _kernel_cache_dirs() -> list[Path]:
+    """Where Numba keeps slenderflight's compiled kernels: beside the installed package,
+    or under NUMBA_CACHE_DIR / the user-wide cache when the package is not writable."""
+    import slenderflight
+
+    package = Path(slenderflight.__file__).resolve().parent
+    dirs = [package / "integrate" / "__pycache__", package / "__pycache__"]
+    for extra in (os.environ.get("NUMBA_CACHE_DIR"), Path.home() / ".cache" / "numba"):
+        if extra and Path(extra).is_dir():
+            dirs.append(Path(extra))
+    return dirs
+
+
+def kernels_compiled(case) -> bool:
+    """Whether the Numba cache holds the integrator kernel this case's flight uses."""
+    if case.solver.backend != "compiled":
+        stem = "dynamics.rhs-"
+    else:
+        stem = "radau.integrate_segment-" if case.solver.method == "Radau" else "dop853."
+    for directory in _kernel_cache_dirs():
+        pattern = f"{stem}*.nbi"
+        hits = directory.glob(pattern) if "__pycache__" in directory.name else None
+        if hits is None:
+            hits = directory.rglob(pattern)
+        if next(iter(hits), None) is not None:
+            return True
+    return False
+
+
+def _compile_notice(case) -> None:
+    if not kernels_compiled(case):
+        print("compiling the flight kernels (first run only, about 30 s)", file=sys.stderr)
+
+
+def _output_set(directory, command: str):
+    """Check and lock the output directory before any work (OutputError: exit 2)."""
+    from slenderflight.output import OutputSet
+
+    return OutputSet(directory, command)
+
+
+def _write_set(outputs, stage, meta: dict) -> list[Path]:
+    """Stage the files with ``stage(outputs)`` and swap them in as one set.
+
+    On any failure the set is marked failed in the manifest (never a mixture of two runs).
+    """
+    from slenderflight.output import WriteError
+
+    try:
+        stage(outputs)
+        return outputs.commit(**meta)
+    except KeyboardInterrupt:
+        outputs.fail("interrupted while writing", **meta)
+        raise Interrupted(
+            f"interrupted while writing {outputs.directory}; its {outputs.command} set is "
+            "marked failed in manifest.json"
+        ) from None
+    except WriteError as err:
+        outputs.fail(str(err), **meta)
+        raise WriteError(
+            f"{err}; the {outputs.command} set there is marked failed in manifest.json"
+        ) from None
+    except BaseException as err:
+        outputs.fail(f"{type(err).__name__}: {err}", **meta)
+        raise
+
+
+def _case_meta(case) -> dict:
+    return {"case_name": case.name, "case_toml": case_to_toml(case)}
 
 
 def cmd_run(args) -> int:
     """Fly a case, print the summary, write NetCDF, JSON and plots."""
+    from slenderflight.results import Status
     from slenderflight.simulation import simulate
 
     case = _load(args)
-    model = assemble(case)
-    progress = None if args.json else _Progress(case.solver.max_time)
-    traj = simulate(model, progress=progress)
-    if progress is not None:
-        progress.close()
-    out = Path(args.output)
-    files = traj.write(out)
-    figures = []
-    if not args.no_plots:
-        from slenderflight.plots import plot_flight  # matplotlib: only after the flight
+    directory = args.output
+    if directory is None and not args.json:
+        directory = DEFAULT_OUTPUT
+    outputs = None if directory is None else _output_set(directory, "run")
+    try:
+        model = assemble(case)
+        _compile_notice(case)
+        progress = None if args.json else _Progress(case.solver.max_time)
+        try:
+            traj = simulate(model, progress=progress)
+        finally:
+            if progress is not None:
+                progress.close()
+        interrupted = traj.status is Status.INTERRUPTED
+        files, n_plots = [], 0
+        if outputs is not None:
 
-        figures = plot_flight(traj, out)
-    summary = traj.summary()
+            def stage(out) -> None:
+                nonlocal n_plots
+                traj.stage(out)
+                if not args.no_plots:
+                    from slenderflight.plots import plot_flight  # matplotlib: after the flight
+
+                    for path in plot_flight(traj, out.staging):
+                        out.add(path)
+                        n_plots += 1
+
+            files = _write_set(outputs, stage, traj.manifest_meta())
+    finally:
+        if outputs is not None:
+            outputs.close()
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(traj.summary_file(), indent=2))
     else:
-        print(format_summary(summary))
-        print(
-            f"\nwrote {files['netcdf']}, {files['summary']}"
-            + (f" and {len(figures)} plots" if figures else "")
+        print(format_summary(traj.summary()))
+        if files:
+            data = [str(p) for p in files if p.suffix != ".png"]
+            print(f"\nwrote {', '.join(data)}" + (f" and {n_plots} plots" if n_plots else ""))
+    if interrupted:
+        kept = (
+            f"the flight up to t = {traj.t[-1]:g} s was written to {outputs.directory} "
+            "(status interrupted)"
+            if files
+            else "nothing written"
         )
+        raise Interrupted(f"interrupted; {kept}")
     return 0 if traj.status.ok else 3
 
 
 def cmd_modes(args) -> int:
     """Print each section's cantilever frequencies and plot the mode shapes."""
-    from slenderflight.plots import plot_mode_shapes
-
     case = _load(args)
-    model = assemble(case)
-    for j, (section, modes) in enumerate(zip(case.sections, model.modes, strict=True)):
-        kind = "closed form" if section.is_uniform else f"finite elements ({section.n_elements})"
-        print(f"section {j + 1} ({section.name or ('aft' if j == 0 else 'forward')}), {kind}:")
-        if modes.n_modes == 0:
-            print("  rigid (no modes)")
-        for i, omega in enumerate(modes.frequencies):
-            print(
-                f"  mode {i + 1}: {omega:12.4f} rad/s  {omega / (2 * 3.141592653589793):10.4f} Hz"
+    outputs = _output_set(args.output, "modes")
+    try:
+        model = assemble(case)
+        for j, (section, modes) in enumerate(zip(case.sections, model.modes, strict=True)):
+            kind = (
+                "closed form" if section.is_uniform else f"finite elements ({section.n_elements})"
             )
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
-    path = plot_mode_shapes(model, out / "mode_shapes.png")
-    print(f"wrote {path}")
+            print(f"section {j + 1} ({section.name or ('aft' if j == 0 else 'forward')}), {kind}:")
+            if modes.n_modes == 0:
+                print("  rigid (no modes)")
+            for i, omega in enumerate(modes.frequencies):
+                print(
+                    f"  mode {i + 1}: {omega:12.4f} rad/s  "
+                    f"{omega / (2 * 3.141592653589793):10.4f} Hz"
+                )
+
+        def stage(out) -> None:
+            from slenderflight.plots import plot_mode_shapes
+
+            plot_mode_shapes(model, out.path("mode_shapes.png"))
+
+        files = _write_set(outputs, stage, _case_meta(case))
+    finally:
+        outputs.close()
+    print(f"wrote {files[0]}")
     return 0
 
 
 def cmd_stability(args) -> int:
     """Eigenvalues versus speed, critical speeds, plots and data."""
-    import pandas as pd
-
-    from slenderflight.plots import plot_stability
     from slenderflight.stability import divergence_by_modes, modes_table, parse_speeds, stability
 
     try:
         speeds = parse_speeds(args.speeds)
     except ValueError as err:
-        raise CaseError(str(err)) from None
+        raise UsageError(str(err)) from None
     case = _load(args)
+    outputs = _output_set(args.output, "stability")
+    try:
+        return _stability(args, case, speeds, outputs, stability, modes_table, divergence_by_modes)
+    finally:
+        outputs.close()
+
+
+def _stability(args, case, speeds, outputs, stability, modes_table, divergence_by_modes) -> int:
+    import pandas as pd
+
+    from slenderflight.output import package_version
+
     model = assemble(case)
     kw = {"gravity": args.gravity, "thrust": args.thrust}
     states = {"contact": None}
@@ -147,13 +286,11 @@ def cmd_stability(args) -> int:
         name: stability(model, speeds, joint_stiffness=k, **kw) for name, k in states.items()
     }
     elapsed = time.perf_counter() - start
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
     print(
         f"{case.name}: {speeds.size} speeds {speeds[0]:g}..{speeds[-1]:g} m/s, "
         f"modes per section {[s.n_modes for s in case.sections]}, {elapsed:.2f} s"
     )
-    rows = []
+    datasets, rows = {}, []
     for name, result in results.items():
         k = result.sweep.joint_stiffness
         print(f"\njoint {name} (K = {k:g} N m/rad):")
@@ -186,23 +323,39 @@ def cmd_stability(args) -> int:
             )
         ds = result.sweep.to_xarray()
         ds.attrs["critical_speeds"] = str([(c.kind, c.speed, c.frequency) for c in result.critical])
-        ds.to_netcdf(out / f"stability_{name}.nc", engine="h5netcdf")
+        ds.attrs["slenderflight_version"] = package_version()
+        ds.attrs["case_toml"] = case_to_toml(case)
+        datasets[name] = ds
         frame = ds[["real", "imag", "frequency", "damping_ratio"]].to_dataframe().reset_index()
         frame.insert(0, "joint", name)
         rows.append(frame)
-    pd.concat(rows).to_csv(out / "stability.csv", index=False)
+    study = []
     if args.modes_study:
         print("\ndivergence speed with the joint in contact, by modes per section:")
-        study = []
         for n, crit in divergence_by_modes(case, speeds, range(0, 5), **kw).items():
             value = "none in range" if crit is None else f"{crit.speed:.2f} m/s"
             print(f"  {n} modes: {value}")
             study.append(
                 {"modes_per_section": n, "divergence_speed": None if crit is None else crit.speed}
             )
-        pd.DataFrame(study).to_csv(out / "divergence_vs_modes.csv", index=False)
-    figures = plot_stability(results, out)
-    print(f"\nwrote {out}/stability_*.nc, stability.csv and {len(figures)} plots")
+    n_plots = 0
+
+    def stage(out) -> None:
+        nonlocal n_plots
+        from slenderflight.plots import plot_stability
+
+        for name, ds in datasets.items():
+            out.write_bytes(f"stability_{name}.nc", bytes(ds.to_netcdf(engine="h5netcdf")))
+        out.write_bytes("stability.csv", pd.concat(rows).to_csv(index=False))
+        if study:
+            out.write_bytes("divergence_vs_modes.csv", pd.DataFrame(study).to_csv(index=False))
+        for path in plot_stability(results, out.staging, case):
+            out.add(path)
+            n_plots += 1
+
+    _write_set(outputs, stage, {**_case_meta(case), "speeds": args.speeds})
+    out = outputs.directory
+    print(f"\nwrote {out}/stability_*.nc, stability.csv and {n_plots} plots")
     return 0
 
 
@@ -239,21 +392,39 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_example(args) -> int:
-    """Write the built-in paper case as a TOML case file."""
-    path = write_case(paper_case(args.modes), args.output)
+    """Write the built-in paper case as a TOML case file (temporary file, then rename)."""
+    from slenderflight.output import check_file_target, package_version, write_file_atomic
+
+    check_file_target(args.output)
+    text = f"# written by slenderflight {package_version()}\n" + case_to_toml(
+        paper_case(args.modes)
+    )
+    path = write_file_atomic(args.output, text)
     print(f"wrote {path}")
     return 0
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error as one ``error: ...`` line (raised, exit status 2)."""
+
+    def error(self, message: str):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``slenderflight`` command."""
-    parser = argparse.ArgumentParser(prog="slenderflight", description=__doc__)
+    parser = _Parser(prog="slenderflight", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="fly a case until ground impact")
     run.add_argument("case", nargs="?", help="case file (TOML)")
     run.add_argument("--example", action="store_true", help="fly the built-in paper case")
-    run.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    run.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help=f"output directory (default {DEFAULT_OUTPUT}; with --json: none, nothing written)",
+    )
     run.add_argument("--json", action="store_true", help="print the summary as JSON")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.set_defaults(func=cmd_run)
@@ -261,7 +432,7 @@ def build_parser() -> argparse.ArgumentParser:
     modes = sub.add_parser("modes", help="section frequencies and mode shapes")
     modes.add_argument("case", nargs="?", help="case file (TOML)")
     modes.add_argument("--example", action="store_true", help="use the built-in paper case")
-    modes.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    modes.add_argument("-o", "--output", default=DEFAULT_OUTPUT, help="output directory")
     modes.set_defaults(func=cmd_modes)
 
     stab = sub.add_parser("stability", help="eigenvalues versus speed, divergence and flutter")
@@ -275,7 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="divergence speed with 0..4 modes per section (paper Table 5)",
     )
-    stab.add_argument("-o", "--output", default="slenderflight-out", help="output directory")
+    stab.add_argument("-o", "--output", default=DEFAULT_OUTPUT, help="output directory")
     stab.set_defaults(func=cmd_stability)
 
     rep = sub.add_parser(
@@ -294,14 +465,62 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _one_error(err: Exception) -> str:
+    """The message of ``err`` as the ``error: ...`` text: a single-problem CaseError on its
+    header's line; several problems keep their indented lines under one header."""
+    text = str(err).strip() or type(err).__name__
+    lines = text.splitlines()
+    if len(lines) == 2 and lines[0].endswith(":") and lines[1].startswith("  "):
+        text = f"{lines[0]} {lines[1].strip()}"
+    while text.startswith("error: "):
+        text = text[len("error: ") :]
+    return text
+
+
+def _interrupted_in(err: BaseException) -> bool:
+    """A SystemError that Ctrl-C inside compiled code turned into (its cause or context)."""
+    seen = 0
+    while err is not None and seen < 10:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        err = err.__cause__ or err.__context__
+        seen += 1
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``slenderflight`` command."""
-    args = build_parser().parse_args(argv)
+    """Entry point of the ``slenderflight`` command; returns the exit status."""
+    from slenderflight.output import OutputError, WriteError
+
     try:
+        args = build_parser().parse_args(argv)
         return args.func(args)
-    except CaseError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    except (CaseError, UsageError, OutputError) as err:
+        _error(_one_error(err))
+        return EXIT_USAGE
+    except WriteError as err:
+        _error(_one_error(err))
+        return EXIT_WRITE
+    except Interrupted as err:
+        _say(str(err))
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        _say("interrupted; nothing written")
+        return EXIT_INTERRUPTED
+    except SystemError as err:
+        if not _interrupted_in(err):
+            raise
+        _say("interrupted; nothing written")
+        return EXIT_INTERRUPTED
+
+
+def _say(line: str) -> None:
+    sys.stdout.flush()
+    print(line, file=sys.stderr, flush=True)
+
+
+def _error(message: str) -> None:
+    _say(f"error: {message}")
 
 
 if __name__ == "__main__":

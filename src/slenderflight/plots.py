@@ -14,11 +14,31 @@ from slenderflight.assembly import Model  # noqa: E402
 from slenderflight.results import Trajectory  # noqa: E402
 
 
-def _save(fig, path: Path) -> Path:
-    if fig.get_layout_engine() is None:
-        fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+def plain_text(text: str) -> str:
+    """``text`` shown as written: a ``$`` would start matplotlib's mathtext (and a lone
+    or malformed formula raises when the figure is drawn), so every ``$`` is escaped."""
+    return str(text).replace("$", r"\$")
+
+
+def png_metadata(case=None) -> dict[str, str]:
+    """PNG text chunks: the package version and, given a case, its full TOML."""
+    from slenderflight.io import case_to_toml
+    from slenderflight.output import package_version
+
+    meta = {"Software": f"slenderflight {package_version()}"}
+    if case is not None:
+        meta["Title"] = str(case.name)
+        meta["Description"] = case_to_toml(case)
+    return meta
+
+
+def _save(fig, path: Path, case=None) -> Path:
+    try:
+        if fig.get_layout_engine() is None:
+            fig.tight_layout()
+        fig.savefig(path, dpi=120, metadata=png_metadata(case))
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -28,9 +48,9 @@ def plot_trajectory(traj: Trajectory, path: Path) -> Path:
     ax.plot(traj.y[:, 0] / 1e3, traj.y[:, 1] / 1e3)
     ax.set_xlabel("downrange X [km]")
     ax.set_ylabel("altitude Y [km]")
-    ax.set_title(f"{traj.model.case.name}: trajectory ({traj.status.name.lower()})")
+    ax.set_title(plain_text(f"{traj.model.case.name}: trajectory ({traj.status.name.lower()})"))
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return _save(fig, path, traj.model.case)
 
 
 def plot_joint_angle(traj: Trajectory, path: Path) -> Path:
@@ -42,7 +62,7 @@ def plot_joint_angle(traj: Trajectory, path: Path) -> Path:
     ax.set_xlabel("time [s]")
     ax.set_ylabel("joint angle theta2 - theta1 [deg]")
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return _save(fig, path, traj.model.case)
 
 
 def plot_phase_portrait(traj: Trajectory, path: Path) -> Path:
@@ -55,7 +75,7 @@ def plot_phase_portrait(traj: Trajectory, path: Path) -> Path:
     ax.set_ylabel("joint rate [deg/s]")
     ax.set_title("joint phase portrait")
     ax.grid(True, alpha=0.3)
-    return _save(fig, path)
+    return _save(fig, path, traj.model.case)
 
 
 def plot_modal_coordinates(traj: Trajectory, path: Path) -> Path:
@@ -74,7 +94,7 @@ def plot_modal_coordinates(traj: Trajectory, path: Path) -> Path:
         ax.set_ylabel(f"section {j + 1} eta [mm]")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    return _save(fig, path)
+    return _save(fig, path, traj.model.case)
 
 
 def plot_flight(traj: Trajectory, directory: str | Path) -> list[Path]:
@@ -102,7 +122,7 @@ def plot_mode_shapes(model: Model, path: str | Path) -> Path:
     ax.set_ylabel("phi (unit tip deflection)")
     ax.legend(fontsize=7)
     ax.grid(True, alpha=0.3)
-    return _save(fig, Path(path))
+    return _save(fig, Path(path), model.case)
 
 
 def _dead_band(ax, model: Model, horizontal: bool) -> None:
@@ -114,10 +134,11 @@ def _dead_band(ax, model: Model, horizontal: bool) -> None:
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")
 
 
-def plot_stability(results: dict, directory: str | Path) -> list[Path]:
+def plot_stability(results: dict, directory: str | Path, case=None) -> list[Path]:
     """Frequency and damping versus speed (the paper's Fig. 3 a/b) and a root locus.
 
-    ``results`` maps a joint-state name ("contact", "slack") to a ``StabilityResult``.
+    ``results`` maps a joint-state name ("contact", "slack") to a ``StabilityResult``;
+    ``case``, when given, goes into the PNG metadata.
     """
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
@@ -160,9 +181,9 @@ def plot_stability(results: dict, directory: str | Path) -> list[Path]:
     for ax in (ax_f, ax_r, ax_z, ax_l):
         ax.grid(True, alpha=0.3)
     return [
-        _save(fig_f, directory / "frequency_vs_speed.png"),
-        _save(fig_d, directory / "damping_vs_speed.png"),
-        _save(fig_l, directory / "root_locus.png"),
+        _save(fig_f, directory / "frequency_vs_speed.png", case),
+        _save(fig_d, directory / "damping_vs_speed.png", case),
+        _save(fig_l, directory / "root_locus.png", case),
     ]
 
 
@@ -174,7 +195,7 @@ def plot_lift_distribution(case, path: str | Path) -> Path:
         table = section.lift_slope
         x = np.asarray(table.x)
         ax.fill_between(side * x, table.value, step=None, alpha=0.35)
-        ax.plot(side * x, table.value, lw=1.2, label=section.name or "section")
+        ax.plot(side * x, table.value, lw=1.2, label=plain_text(section.name or "section"))
     ax.axvline(0.0, color="k", lw=0.8)
     ax.set_xlabel("position from the joint [m] (tail < 0 < nose)")
     ax.set_ylabel("dC_N/dx per rad [1/m]")
@@ -182,7 +203,7 @@ def plot_lift_distribution(case, path: str | Path) -> Path:
     ax.set_title(f"lift-slope distribution, reference area {area:.4g} m^2")
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
-    return _save(fig, Path(path))
+    return _save(fig, Path(path), case)
 
 
 def plot_spring_law(stiffness: float, freeplay_total_deg: dict[str, float], path) -> Path:

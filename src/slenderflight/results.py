@@ -20,6 +20,7 @@ from numba import njit
 from slenderflight.assembly import Model
 from slenderflight.io import case_to_toml
 from slenderflight.joint import joint_moment, region_name
+from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
     import xarray as xr
@@ -114,7 +115,10 @@ class Trajectory:
 
     # ---------------------------------------------------------------- summary
     def summary(self) -> dict:
-        """Range, apogee, flight time, final attitude, impact speed, switches and status."""
+        """Range, apogee, flight time, final attitude, impact speed, switches and status.
+
+        ``impact_speed_m_s`` is None unless the flight ended at ground impact.
+        """
         lay = self.model.layout
         nd = lay.n_dof
         last = self.y[-1]
@@ -129,7 +133,9 @@ class Trajectory:
             "final_pitch_forward_deg": math.degrees(last[3]),
             "final_joint_angle_deg": math.degrees(last[3] - last[2]),
             "final_joint_region": region_name(int(self.region[-1])),
-            "impact_speed_m_s": float(math.hypot(last[nd], last[nd + 1])),
+            "impact_speed_m_s": (
+                float(math.hypot(last[nd], last[nd + 1])) if self.status is Status.IMPACT else None
+            ),
             "joint_switches": self.n_switches,
             "rhs_evaluations": int(self.n_rhs),
             "wall_time_s": float(self.wall_time),
@@ -168,20 +174,57 @@ class Trajectory:
             {"description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0)"},
         )
         summary = self.summary()
-        attrs = {k: (v if not isinstance(v, bool) else int(v)) for k, v in summary.items()}
+        attrs = {
+            k: (v if not isinstance(v, bool) else int(v))
+            for k, v in summary.items()
+            if v is not None  # NetCDF has no null attribute: absent means None
+        }
+        attrs["slenderflight_version"] = package_version()
         attrs["events"] = json.dumps([[e.t, e.kind, e.detail] for e in self.events])
         attrs["case_toml"] = case_to_toml(self.model.case)
         return xr.Dataset(data, coords={"time": ("time", self.t, {"units": "s"})}, attrs=attrs)
 
-    def write(self, directory: str | Path) -> dict[str, Path]:
-        """Write ``trajectory.nc`` and ``summary.json`` into ``directory``."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        nc = directory / "trajectory.nc"
-        self.to_xarray().to_netcdf(nc, engine="h5netcdf")
-        js = directory / "summary.json"
-        js.write_text(json.dumps(self.summary(), indent=2) + "\n")
+    def summary_file(self) -> dict:
+        """What ``summary.json`` holds: :meth:`summary`, the package version and the case."""
+        return {
+            **self.summary(),
+            "slenderflight_version": package_version(),
+            "case_file": case_to_toml(self.model.case),
+        }
+
+    def netcdf_bytes(self) -> bytes:
+        """``trajectory.nc`` in memory (written to disk by the caller, never by HDF5)."""
+        return bytes(self.to_xarray().to_netcdf(engine="h5netcdf"))
+
+    def stage(self, outputs: OutputSet) -> dict[str, Path]:
+        """Write ``trajectory.nc`` and ``summary.json`` into an :class:`OutputSet`."""
+        nc = outputs.write_bytes("trajectory.nc", self.netcdf_bytes())
+        js = outputs.write_bytes("summary.json", json.dumps(self.summary_file(), indent=2) + "\n")
         return {"netcdf": nc, "summary": js}
+
+    def write(self, directory: str | Path) -> dict[str, Path]:
+        """Write ``trajectory.nc`` and ``summary.json`` into ``directory`` as one set.
+
+        The files replace the previous ``run`` set there atomically (see
+        :mod:`slenderflight.output`); raises ``OutputError`` or ``WriteError``.
+        """
+        with OutputSet(directory, "run") as outputs:
+            try:
+                staged = self.stage(outputs)
+                outputs.commit(**self.manifest_meta())
+            except BaseException as err:
+                outputs.fail(str(err) or type(err).__name__, status=self.status.name.lower())
+                raise
+        return {key: Path(directory) / path.name for key, path in staged.items()}
+
+    def manifest_meta(self) -> dict:
+        """The set's description in ``manifest.json``: status, case name and case file."""
+        return {
+            "status": self.status.name.lower(),
+            "message": self.message,
+            "case_name": self.model.case.name,
+            "case_toml": case_to_toml(self.model.case),
+        }
 
 
 @njit(cache=True)

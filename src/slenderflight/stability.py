@@ -267,23 +267,45 @@ def divergence_by_modes(case, speeds, modes, **options) -> dict[int, CriticalSpe
     return found
 
 
-def parse_speeds(text: str) -> np.ndarray:
-    """``"start:stop:step"`` (stop included when on the grid) or a comma list, in m/s."""
+MAX_SPEEDS = 100_000
+
+
+def parse_speeds(text: str, option: str = "--speeds") -> np.ndarray:
+    """``"start:stop:step"`` (stop included when on the grid) or a comma list, in m/s.
+
+    Speeds must be finite and >= 0, a list strictly increasing, a range with step > 0 and
+    stop > start, and at most :data:`MAX_SPEEDS` of them; anything else is a ValueError
+    that names ``option``.
+    """
+    usage = (
+        f"{option} must be START:STOP:STEP (finite, START >= 0, STOP > START, STEP > 0) or a "
+        f"comma list of increasing finite speeds >= 0 [m/s]; got {text!r}"
+    )
+    parts = [p.strip() for p in str(text).split(":" if ":" in str(text) else ",")]
     try:
-        if ":" in text:
-            start, stop, step = (float(v) for v in text.split(":"))
-            if step <= 0 or stop <= start:
-                raise ValueError
-            return start + step * np.arange(int(np.floor((stop - start) / step + 1e-9)) + 1)
-        values = np.array([float(v) for v in text.split(",")])
+        values = [float(p) for p in parts]
     except ValueError:
-        raise ValueError(
-            f"--speeds must be START:STOP:STEP with STEP > 0 and STOP > START, or a comma "
-            f"list of increasing speeds; got {text!r}"
-        ) from None
-    if values.size == 0 or np.any(np.diff(values) <= 0) or values[0] < 0:
-        raise ValueError(f"--speeds must be increasing and >= 0; got {text!r}")
-    return values
+        raise ValueError(usage) from None
+    if not values or not np.all(np.isfinite(values)):
+        raise ValueError(usage)
+    if ":" in str(text):
+        if len(values) != 3:
+            raise ValueError(usage)
+        start, stop, step = values
+        if start < 0 or step <= 0 or stop <= start:
+            raise ValueError(usage)
+        ratio = (stop - start) / step
+        if not ratio < MAX_SPEEDS:  # also an overflow to inf
+            raise ValueError(
+                f"{option} {text!r} gives more than {MAX_SPEEDS} speeds (use a larger step)"
+            )
+        count = int(np.floor(ratio + 1e-9)) + 1
+        return start + step * np.arange(count)
+    if values[0] < 0 or any(b <= a for a, b in zip(values, values[1:], strict=False)):
+        raise ValueError(usage)
+    if len(values) > MAX_SPEEDS:
+        raise ValueError(f"{option} gives {len(values)} speeds, more than {MAX_SPEEDS}")
+    return np.array(values)
 
 
 def modes_table(sweep: EigenSweep, n_lowest: int = 8) -> list[dict]:
