@@ -519,9 +519,11 @@ def run(
         for n, crit in divergence_by_modes(model.case, speeds, plan.divergence_modes).items()
     }
     stability_time = time.perf_counter() - start
-    workers = default_workers() if workers is None else workers
     start = time.perf_counter()
     flights, flown_by = distinct_flights(plan.jobs())
+    # the processes that run (run_flights caps the count at the cores and at the flights)
+    workers = default_workers() if workers is None else workers
+    workers = max(1, min(workers, default_workers(), len(flights)))
     flown = {rec.key: rec for rec in run_flights(flights, workers=workers, progress=progress)}
     return Reproduction(
         plan=plan,

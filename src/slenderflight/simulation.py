@@ -18,8 +18,12 @@ event, so the maximum height is exact rather than the largest sample.
 from __future__ import annotations
 
 import math
+import signal
+import threading
 import time as _time
+import warnings
 from collections.abc import Callable
+from contextlib import contextmanager
 from functools import partial
 
 import numpy as np
@@ -85,6 +89,7 @@ def simulate(
     atol: float | None = None,
     max_time: float | None = None,
     sample_rate: float | None = None,
+    max_wall_time: float | None = None,
     y0: np.ndarray | None = None,
     progress: Callable[[float], None] | None = None,
     rhs_function: Callable | None = None,
@@ -98,6 +103,12 @@ def simulate(
     time every few thousand steps. ``rhs_function`` (SciPy
     back-end only) replaces the right-hand side with another implementation of the same
     signature as :func:`slenderflight.dynamics.rhs`, e.g. a benchmark baseline.
+
+    The flight stops with a status and keeps what it computed when it runs past
+    ``max_wall_time`` seconds (:attr:`Status.WALL_TIME`, checked every few thousand steps)
+    or is interrupted with Ctrl-C (:attr:`Status.INTERRUPTED`; with the compiled back-end
+    in the main thread the first Ctrl-C stops at the next pause, a second one at once).
+    A :class:`SlowFlightWarning` is issued before a flight whose estimated cost is large.
     """
     # keyword options are checked against the [solver] schema's ranges
     opts = solver_with(
@@ -108,6 +119,7 @@ def simulate(
         atol=atol,
         max_time=max_time,
         sample_rate=sample_rate,
+        max_wall_time=max_wall_time,
     )
     backend, method, rtol, atol = opts.backend, opts.method, opts.rtol, opts.atol
     t_max, rate = opts.max_time, opts.sample_rate
@@ -127,111 +139,137 @@ def simulate(
     else:
         extra = {} if rhs_function is None else {"rhs_function": rhs_function}
         run = partial(reference.run_segment, method=method, progress=progress, **extra)
+    warn_if_slow(model, opts)
     p = model.arrays
     half_width = p.joint_half_width
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
     nd = model.layout.n_dof
-    grid = np.arange(0.0, t_max + 0.5 / rate, 1.0 / rate)
-    grid = grid[grid <= t_max]
+    grid = sample_grid(t_max, rate)
+    # every grid sample of the flight, written in place by the segments (row k at grid[k])
+    rows = np.empty((grid.size, y.size))
+    rows[0] = y
+    k_done = 1  # grid rows written so far
     burn = model.burn_time
 
     t = 0.0
     region = _region(y, nd, p)
     thrust_on = 1.0 if burn > 0.0 else 0.0
-    times, states = [np.array([0.0])], [y[None, :]]
+    times, states = [], []  # apogees, events and end states: off the grid
     events: list[Event] = []
     n_rhs = 0
     n_switches = 0
     first_step = None
     status, message = Status.MAX_TIME, Status.MAX_TIME.value
     start = _time.perf_counter()
+    deadline = math.inf if opts.max_wall_time is None else start + opts.max_wall_time
+
+    def stop_here(stop: Status, detail: str) -> tuple[Status, str]:
+        times.append(np.array([t]))
+        states.append(y[None, :])
+        return stop, f"{stop.value} at t = {t:.6g} s{detail}"
 
     if validity_margin(y, p, limits) <= 0.0:
         what = limit_name(y, model, limits)
         events.append(Event(0.0, "limit", what))
         status = Status.LIMIT
         message = f"{status.value}: {what} already in the initial state (see [solver] max_*)"
-    while status is not Status.LIMIT:
-        t_bound = burn if (thrust_on and burn < t_max) else t_max
-        watch = boundaries(region, half_width)
-        seg = run(
-            model,
-            t,
-            y,
-            t_bound,
-            thrust_on,
-            rtol=rtol,
-            atol=atol,
-            first_step=first_step,
-            samples=grid[(grid > t) & (grid <= t_bound)],
-            limits=limits,
-            watch=watch,
-        )
-        n_rhs += seg.n_rhs
-        times += [seg.t, seg.apogee_t]
-        states += [seg.y, seg.apogee_y]
-        events += [Event(float(ta), "apogee") for ta in seg.apogee_t]
-        if progress is not None:
-            progress(seg.t_end)
-        if seg.failed:
-            times.append(np.array([seg.t_end]))
-            states.append(seg.y_end[None, :])
-            status = Status.FAILED
-            message = f"{status.value} at t = {seg.t_end:.6g} s: {seg.failed}"
-            break
-        t, y = seg.t_end, seg.y_end
-        if seg.paused:
-            first_step = seg.last_step
-            continue
-        if seg.event >= 0:
-            times.append(np.array([t]))
-            states.append(y[None, :])
-        if seg.event == GROUND:
-            events.append(Event(t, "impact"))
-            status, message = Status.IMPACT, Status.IMPACT.value
-            break
-        if seg.event == VALIDITY:
-            what = limit_name(y, model, limits)
-            events.append(Event(t, "limit", what))
-            status = Status.LIMIT
-            message = f"{status.value}: {what} at t = {t:.6g} s (see [solver] max_*)"
-            break
-        if seg.event >= FIRST_BOUNDARY:
-            new_region = watch[seg.event - FIRST_BOUNDARY][2]
-            events.append(
-                Event(
-                    t,
-                    "contact",
-                    f"{region_name(region)} -> {region_name(new_region)}",
-                    new_region,
-                )
-            )
-            region = new_region
-            # restart with a short first step so that a brief excursion into the new region
-            # is resolved by the step sequence rather than stepped over
-            first_step = _restart_step(t_bound - t)
-            n_switches += 1
-            if n_switches > opts.max_switches:
-                status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
+    with _interrupts(enabled=backend == "compiled") as interrupted:
+        while status is not Status.LIMIT:
+            if interrupted():
+                status, message = stop_here(Status.INTERRUPTED, "; the flight so far is kept")
                 break
-            continue
-        # reached t_bound
-        if thrust_on and t_bound == burn and burn < t_max:
-            thrust_on = 0.0
-            events.append(Event(t, "burnout"))
-            times.append(np.array([t]))
+            if n_rhs and _time.perf_counter() > deadline:  # after at least one segment
+                status, message = stop_here(
+                    Status.WALL_TIME, f" after {opts.max_wall_time:g} s of wall time"
+                )
+                break
+            t_bound = burn if (thrust_on and burn < t_max) else t_max
+            watch = boundaries(region, half_width)
+            try:
+                seg = run(
+                    model,
+                    t,
+                    y,
+                    t_bound,
+                    thrust_on,
+                    rtol=rtol,
+                    atol=atol,
+                    first_step=first_step,
+                    samples=grid,
+                    limits=limits,
+                    watch=watch,
+                    out=rows,
+                )
+            except KeyboardInterrupt:  # the SciPy back-end: the segment is lost whole
+                status, message = stop_here(Status.INTERRUPTED, "; the flight so far is kept")
+                break
+            k_done = seg.k_end
+            n_rhs += seg.n_rhs
+            times.append(seg.apogee_t)
+            states.append(seg.apogee_y)
+            events += [Event(float(ta), "apogee") for ta in seg.apogee_t]
+            if progress is not None:
+                progress(seg.t_end)
+            if seg.failed:
+                times.append(np.array([seg.t_end]))
+                states.append(seg.y_end[None, :])
+                status = Status.FAILED
+                message = f"{status.value} at t = {seg.t_end:.6g} s: {seg.failed}"
+                break
+            t, y = seg.t_end, seg.y_end
+            if seg.paused:
+                first_step = seg.last_step
+                continue
+            if seg.event >= 0:
+                times.append(np.array([t]))
+                states.append(y[None, :])
+            if seg.event == GROUND:
+                events.append(Event(t, "impact"))
+                status, message = Status.IMPACT, Status.IMPACT.value
+                break
+            if seg.event == VALIDITY:
+                what = limit_name(y, model, limits)
+                events.append(Event(t, "limit", what))
+                status = Status.LIMIT
+                message = f"{status.value}: {what} at t = {t:.6g} s (see [solver] max_*)"
+                break
+            if seg.event >= FIRST_BOUNDARY:
+                new_region = watch[seg.event - FIRST_BOUNDARY][2]
+                events.append(
+                    Event(
+                        t,
+                        "contact",
+                        f"{region_name(region)} -> {region_name(new_region)}",
+                        new_region,
+                    )
+                )
+                region = new_region
+                # restart with a short first step so that a brief excursion into the new
+                # region is resolved by the step sequence rather than stepped over
+                first_step = _restart_step(t_bound - t)
+                n_switches += 1
+                if n_switches > opts.max_switches:
+                    status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
+                    break
+                continue
+            # reached t_bound
+            if thrust_on and t_bound == burn and burn < t_max:
+                thrust_on = 0.0
+                events.append(Event(t, "burnout"))
+                times.append(np.array([t]))
+                states.append(y[None, :])
+                region = _region(y, nd, p)
+                first_step = _restart_step(t_max - t)
+                continue
+            times.append(np.array([t]))  # the end state, also when max_time is off the grid
             states.append(y[None, :])
-            region = _region(y, nd, p)
-            first_step = _restart_step(t_max - t)
-            continue
-        times.append(np.array([t]))  # the end state, also when max_time is off the grid
-        states.append(y[None, :])
-        status, message = Status.MAX_TIME, Status.MAX_TIME.value
-        break
+            status, message = Status.MAX_TIME, Status.MAX_TIME.value
+            break
 
-    t_all = np.concatenate(times)
-    y_all = np.concatenate(states)
-    del times, states  # the pieces; at most two copies of the samples are alive at once
+    # the grid rows written, then the off-grid rows; a part of the buffer is copied once
+    t_all = np.concatenate([grid[:k_done], *times])
+    y_all = np.concatenate([rows[:k_done], *states])
+    del rows
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
     regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_half_width)
@@ -247,6 +285,127 @@ def simulate(
         wall_time=_time.perf_counter() - start,
         solver={"backend": backend, "method": method, "rtol": rtol, "atol": atol},
     )
+
+
+def sample_grid(t_max: float, rate: float) -> np.ndarray:
+    """The output times ``0, 1/rate, 2/rate, ... <= t_max``."""
+    grid = np.arange(0.0, t_max + 0.5 / rate, 1.0 / rate)
+    return grid[grid <= t_max]
+
+
+class SlowFlightWarning(UserWarning):
+    """A flight whose estimated cost is large for the chosen method (see :func:`warn_if_slow`)."""
+
+
+#: DOP853's stability limit along the imaginary axis, |h lambda| <= 5.96 (from its
+#: stability function R(z) = 1 + z b^T (I - z A)^-1 1; 6.39 on the negative real axis).
+DOP853_IMAGINARY_LIMIT = 5.96
+#: Right-hand-side evaluations per second assumed for the estimate, per state component
+#: (1.3-1.5 us per evaluation at 12 states on this project's 2-core machine).
+_EVALUATIONS_PER_SECOND_12 = 7e5
+#: Estimated wall time above which simulate warns [s].
+SLOW_FLIGHT_SECONDS = 300.0
+
+
+def estimated_cost(model: Model, opts) -> dict[str, float]:
+    """A lower bound of a flight's cost from what must be resolved, before flying it.
+
+    * the span: ``max_time``, or less where gravity brings the vehicle down sooner (a
+      vertical shot with the whole thrust impulse: ``burn + 2 v_max / g`` plus the fall from
+      the initial altitude);
+    * an explicit method needs ``omega_top h <= 5.96`` on the undamped top structural mode
+      (its cantilever frequency, the highest of both sections);
+    * any method needs a few steps per period of the thrust misalignment (taken as 10).
+
+    Returns the span, the step floor, the evaluations and the wall time it implies.
+    """
+    case = model.case
+    span = opts.max_time
+    g = case.gravity
+    if g > 0.0:
+        mass = float(np.sum(model.arrays.mass))
+        impulse_speed = case.thrust.force * min(case.thrust.burn_time, span) / mass
+        v_up = max(case.initial.speed * math.sin(math.radians(case.initial.launch_angle_deg)), 0)
+        v_max = v_up + impulse_speed
+        fall = math.sqrt(2.0 * (case.initial.altitude + v_max**2 / (2.0 * g)) / g)
+        span = min(span, case.thrust.burn_time + v_max / g + fall)
+    omega_top = max((float(np.max(m.frequencies)) for m in model.modes if m.n_modes), default=0.0)
+    floors = [math.inf]
+    if opts.method in ("DOP853", "RK45") and omega_top > 0.0:
+        floors.append(DOP853_IMAGINARY_LIMIT / omega_top)
+    if case.thrust.force > 0.0 and case.thrust.misalignment_amplitude_deg != 0.0:
+        omega = case.thrust.misalignment_frequency
+        if omega > 0.0:
+            floors.append(2.0 * math.pi / omega / 10.0)
+    step = min(floors)
+    steps = span / step if math.isfinite(step) else 0.0
+    evaluations = 12.0 * steps
+    per_second = _EVALUATIONS_PER_SECOND_12 * 12.0 / model.layout.n_state
+    return {
+        "span_s": span,
+        "step_floor_s": step,
+        "evaluations": evaluations,
+        "wall_time_s": evaluations / per_second,
+        "omega_top": omega_top,
+    }
+
+
+def warn_if_slow(model: Model, opts) -> None:
+    """Warn (:class:`SlowFlightWarning`) before a flight estimated to take more than
+    :data:`SLOW_FLIGHT_SECONDS`, naming what makes it slow and what to change."""
+    cost = estimated_cost(model, opts)
+    if cost["wall_time_s"] <= SLOW_FLIGHT_SECONDS:
+        return
+    explicit = (
+        opts.method in ("DOP853", "RK45")
+        and cost["omega_top"] > 0.0
+        and math.isclose(cost["step_floor_s"], DOP853_IMAGINARY_LIMIT / cost["omega_top"])
+    )
+    if explicit:
+        why = (
+            f"the top structural mode ({cost['omega_top']:.3g} rad/s) holds the explicit "
+            f"{opts.method} to steps below {cost['step_floor_s']:.2g} s; "
+            "method = 'Radau' (implicit) is not held by it, or use fewer modes"
+        )
+    else:
+        why = (
+            f"the thrust misalignment ({model.case.thrust.misalignment_frequency:.3g} rad/s) "
+            f"needs steps below {cost['step_floor_s']:.2g} s"
+        )
+    warnings.warn(
+        f"this flight is estimated to take more than {cost['wall_time_s']:.3g} s "
+        f"({cost['evaluations']:.3g} right-hand-side evaluations over {cost['span_s']:.3g} s "
+        f"of flight): {why}; solver.max_wall_time bounds it",
+        SlowFlightWarning,
+        stacklevel=3,
+    )
+
+
+@contextmanager
+def _interrupts(enabled: bool):
+    """Within the block, the first SIGINT sets a flag (read by calling the yielded function)
+    instead of raising, so that a compiled flight stops at its next pause with what it has;
+    a second SIGINT raises KeyboardInterrupt. Only in the main thread and only over Python's
+    default handler; otherwise the block runs unchanged."""
+    flag = []
+    installed = False
+    previous = None
+    if enabled and threading.current_thread() is threading.main_thread():
+        previous = signal.getsignal(signal.SIGINT)
+        if previous is signal.default_int_handler:
+
+            def handler(signum, frame):
+                if flag:
+                    raise KeyboardInterrupt
+                flag.append(signum)
+
+            signal.signal(signal.SIGINT, handler)
+            installed = True
+    try:
+        yield lambda: bool(flag)
+    finally:
+        if installed:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _deflection_and_rate(y: np.ndarray, nd: int, p):

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import warnings
 from collections.abc import Callable, Hashable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -100,6 +101,10 @@ def run_flights(
 ) -> list[FlightRecord]:
     """Fly every job; ``workers`` processes (default: one per core; 1 runs in this process).
 
+    The flights are CPU-bound: more workers than cores only share the cores, so ``workers``
+    is capped at :func:`default_workers` (with a :class:`UserWarning`) and at the number of
+    jobs.
+
     Workers are started with the ``spawn`` method: a script that calls this with more than
     one worker must do so under ``if __name__ == "__main__":``.
     ``progress(done, total, record)`` is called as each flight finishes. A flight that raises
@@ -109,6 +114,14 @@ def run_flights(
     workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1; got {workers}")
+    cores = default_workers()
+    if workers > cores:
+        warnings.warn(
+            f"{workers} workers asked for, {cores} cores available: running {cores}",
+            UserWarning,
+            stacklevel=2,
+        )
+        workers = cores
     keys = [job.key for job in jobs]
     if len(set(keys)) != len(keys):
         raise ValueError("every FlightJob needs a distinct key")

@@ -31,7 +31,8 @@ class Segment:
     """What one segment integration returns.
 
     ``t``/``y`` are the samples inside the segment (grid points and the end point when it is
-    a grid point); ``apogee_t``/``apogee_y`` the apogees met; ``event`` the index of the
+    a grid point), views of the flight's sample rows up to row ``k_end`` (exclusive);
+    ``apogee_t``/``apogee_y`` the apogees met; ``event`` the index of the
     terminal event that ended it (-1 if it reached ``t_bound``), at ``t_end``/``y_end``.
     ``paused`` means the integrator returned early (for progress reports); resuming from
     ``t_end``, ``y_end`` with ``first_step = last_step`` continues the same step sequence
@@ -49,3 +50,14 @@ class Segment:
     failed: str = ""
     last_step: float = 0.0
     paused: bool = False
+    k_end: int = 0
+
+
+def sample_rows(samples: np.ndarray, t0: float, n: int, out: np.ndarray | None = None):
+    """``(out, k_start)``: the flight's sample rows (a new ``(samples.size, n)`` buffer when
+    ``out`` is None) and the index of the first grid time after ``t0`` (a bisection)."""
+    if out is None:
+        out = np.empty((samples.size, n))
+    elif out.shape != (samples.size, n):
+        raise ValueError(f"sample buffer of shape {out.shape}; expected {(samples.size, n)}")
+    return out, int(np.searchsorted(samples, t0, side="right"))

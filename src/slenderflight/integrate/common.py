@@ -60,8 +60,10 @@ def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
 @njit(cache=True)
 def smallest_step(t, span):
     """The step below which a kernel gives up: 10 ulps of ``t``, and at least 1e-12 of the
-    segment's span (near ``t = 0`` an ulp is a denormal, and ``1 / h`` would overflow)."""
-    return max(10.0 * abs(np.nextafter(t, np.inf) - t), 1e-12 * span)
+    segment's span up to 1 s (near ``t = 0`` an ulp is a denormal, and ``1 / h`` would
+    overflow). The span's share stops at 1e-12 s: a floor growing with the span made a
+    flight with ``max_time = 1e6`` fail at its first contact that needed steps below 1e-6 s."""
+    return max(10.0 * abs(np.nextafter(t, np.inf) - t), 1e-12 * min(span, 1.0))
 
 
 @njit(cache=True)
@@ -97,13 +99,9 @@ def state_at(kind, dense, y_old, x):
 
 
 @njit(cache=True)
-def output_buffers(samples, t0, n):
-    """``(out_y, apo_t, apo_y, k_sample)``: room for every sample and up to
-    ``MAX_APOGEES`` apogees of a segment of ``n`` states, and the first sample after ``t0``."""
-    k_sample = 0
-    while k_sample < samples.size and samples[k_sample] <= t0:
-        k_sample += 1
-    return np.empty((samples.size, n)), np.empty(MAX_APOGEES), np.empty((MAX_APOGEES, n)), k_sample
+def apogee_buffers(n):
+    """``(apo_t, apo_y)``: room for up to ``MAX_APOGEES`` apogees of states of size ``n``."""
+    return np.empty(MAX_APOGEES), np.empty((MAX_APOGEES, n))
 
 
 @njit(cache=True)
@@ -232,7 +230,6 @@ def after_step(
     samples,
     k_sample,
     out_y,
-    n_out,
     apo_t,
     apo_y,
     n_apo,
@@ -246,9 +243,12 @@ def after_step(
 
     ``dense`` is the step's continuous extension (any shape when the step holds no sample and
     no sign change); ``crossing`` is ``any_crossed(g_old, g_new, direction)``, which the
-    kernel needs first to decide whether to build ``dense``. Writes into ``out_y`` and
-    ``apo_t``/``apo_y``; returns ``(k_sample, n_out, n_apo, hit, t_hit)``, with ``hit = -1``
-    when no terminal event falls in the step.
+    kernel needs first to decide whether to build ``dense``. ``samples`` is the flight's
+    whole sample grid and ``out_y`` its output rows (row ``k`` holds the state at
+    ``samples[k]``); the samples from ``k_sample`` on that fall in the step are written
+    there, so a flight's samples cost the same however many segments it has. Writes into
+    ``out_y`` and ``apo_t``/``apo_y``; returns ``(k_sample, n_apo, hit, t_hit)``, with
+    ``hit = -1`` when no terminal event falls in the step.
     """
     n_ev = g_old.size
     t_hit = np.inf
@@ -285,9 +285,8 @@ def after_step(
     while k_sample < samples.size and samples[k_sample] <= t_stop:
         ts = samples[k_sample]
         if ts == t_new:
-            out_y[n_out] = y_new
+            out_y[k_sample] = y_new
         else:
-            out_y[n_out] = state_at(kind, dense, y, (ts - t) / h_step)
-        n_out += 1
+            out_y[k_sample] = state_at(kind, dense, y, (ts - t) / h_step)
         k_sample += 1
-    return k_sample, n_out, n_apo, hit, t_hit
+    return k_sample, n_apo, hit, t_hit

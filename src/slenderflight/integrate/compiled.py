@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from slenderflight.integrate import Segment, dop853, radau
+from slenderflight.integrate import Segment, dop853, radau, sample_rows
 
 KERNELS = {"DOP853": dop853.integrate_segment, "Radau": radau.integrate_segment}
 
@@ -34,13 +34,18 @@ def run_segment(
     watch,
     method="DOP853",
     max_steps=20_000,
+    out=None,
 ) -> Segment:
     """One segment with the compiled kernel ``method``; ``watch`` as from
     ``joint.boundaries``.
 
-    Returns after at most ``max_steps`` steps with ``paused=True`` so that the caller can
-    report progress and resume.
+    ``samples`` is the flight's sample grid; the states at its times in ``(t0, t_bound]``
+    are written into the rows of ``out`` with the same index (a new buffer when ``out`` is
+    None), and the segment's ``t``/``y`` are views of them: no per-segment copy or search
+    over the grid beyond a bisection. Returns after at most ``max_steps`` steps with
+    ``paused=True`` so that the caller can report progress and resume.
     """
+    out, k_start = sample_rows(samples, t0, np.size(y0), out)
     levels = np.array([b[0] for b in watch], dtype=float)
     directions = np.array([float(b[1]) for b in watch])
     res = KERNELS[method](
@@ -53,18 +58,19 @@ def run_segment(
         float(atol),
         float(first_step or 0.0),
         samples,
+        k_start,
+        out,
         limits,
         levels,
         directions,
         float(model.arrays.joint_offset),
         int(max_steps),
     )
-    n_out, out_y, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
+    k_end, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
     failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""
     return Segment(
-        t=samples[np.searchsorted(samples, t0, side="right") :][:n_out].copy(),
-        # a view of a part would keep the whole buffer alive; a full buffer is kept as it is
-        y=out_y if n_out == out_y.shape[0] else out_y[:n_out].copy(),
+        t=samples[k_start:k_end],
+        y=out[k_start:k_end],
         apogee_t=apo_t[:n_apo].copy(),
         apogee_y=apo_y[:n_apo].copy(),
         event=int(event),
@@ -74,4 +80,5 @@ def run_segment(
         failed=failed,
         last_step=float(last_h),
         paused=code == 2,
+        k_end=int(k_end),
     )

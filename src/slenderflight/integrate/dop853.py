@@ -19,10 +19,10 @@ from slenderflight.integrate.common import (
     DOP853_DENSE,
     after_step,
     any_crossed,
+    apogee_buffers,
     event_directions,
     event_values,
     initial_step,
-    output_buffers,
     smallest_step,
     state_at,
 )
@@ -137,6 +137,8 @@ def integrate_segment(
     atol,
     first_step,
     samples,
+    k_sample,
+    out_y,
     limits,
     levels,
     directions,
@@ -145,14 +147,17 @@ def integrate_segment(
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event.
 
-    Returns ``(n_samples, out_y, n_apogee, apo_t, apo_y, event, t_end, y_end, n_rhs, code,
-    last_h)``; ``code`` is 0 on success, 1 when the step size fell below round-off, 2 after
+    ``samples`` is the flight's sample grid and ``out_y`` its preallocated rows; the samples
+    after ``t0`` are written from row ``k_sample`` on (the first grid time after ``t0``).
+    Returns ``(k_sample, n_apogee, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h)``,
+    ``k_sample`` being the first grid row not yet written; ``code`` is 0 on success, 1 when
+    the step size fell below round-off, 2 after
     ``max_steps`` steps (a pause: calling again from ``t_end``, ``y_end`` with
     ``first_step = last_h`` continues the same step sequence).
     """
     n = y0.size
     direction = event_directions(directions)
-    out_y, apo_t, apo_y, k_sample = output_buffers(samples, t0, n)
+    apo_t, apo_y = apogee_buffers(n)
     n_apo = 0
     ks = np.empty((N_STAGES + 4, n))
     work = np.empty(n)  # stage input state, reused
@@ -168,17 +173,16 @@ def integrate_segment(
         h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7)
         n_rhs += 1
     g_old = event_values(y, p, limits, levels, offset)
-    n_out = 0
     steps = 0
     while t < t_bound:
         steps += 1
         if steps > max_steps:
-            return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h
+            return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h
         rejected = False
         while True:
             min_step = smallest_step(t, span)
             if not h >= min_step:  # also a NaN step (a non-finite start)
-                return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h
+                return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h
             t_new = t + h
             if t_new > t_bound:
                 t_new = t_bound
@@ -205,7 +209,7 @@ def integrate_segment(
         if has_sample or crossing:
             big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work)
             n_rhs += 3
-        k_sample, n_out, n_apo, hit, t_hit = after_step(
+        k_sample, n_apo, hit, t_hit = after_step(
             DOP853_DENSE,
             big_f,
             t,
@@ -220,7 +224,6 @@ def integrate_segment(
             samples,
             k_sample,
             out_y,
-            n_out,
             apo_t,
             apo_y,
             n_apo,
@@ -231,9 +234,9 @@ def integrate_segment(
         )
         if hit >= 0:
             y_hit = state_at(DOP853_DENSE, big_f, y, (t_hit - t) / h_step)
-            return n_out, out_y, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h
+            return k_sample, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h
         t = t_new
         y = y_new
         f = ks[N_STAGES].copy()
         g_old = g_new
-    return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h
+    return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h

@@ -35,11 +35,11 @@ from slenderflight.integrate.common import (
     COLLOCATION,
     after_step,
     any_crossed,
+    apogee_buffers,
     collocation_state,
     event_directions,
     event_values,
     initial_step,
-    output_buffers,
     rms_norm,
     smallest_step,
 )
@@ -271,6 +271,8 @@ def integrate_segment(
     atol,
     first_step,
     samples,
+    k_sample,
+    out_y,
     limits,
     levels,
     directions,
@@ -281,7 +283,7 @@ def integrate_segment(
     returns of :func:`slenderflight.integrate.dop853.integrate_segment`."""
     n = y0.size
     direction = event_directions(directions)
-    out_y, apo_t, apo_y, k_sample = output_buffers(samples, t0, n)
+    apo_t, apo_y = apogee_buffers(n)
     n_apo = 0
     work = np.empty(n)
     newton_tol = max(10.0 * EPS / rtol, min(0.03, rtol**0.5))
@@ -309,12 +311,11 @@ def integrate_segment(
     h_old = 1.0
     z0 = np.zeros((3, n))
     g_old = event_values(y, p, limits, levels, offset)
-    n_out = 0
     steps = 0
     while t < t_bound:
         steps += 1
         if steps > max_steps:
-            return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h_abs
+            return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 2, h_abs
         min_step = smallest_step(t, t_bound - t0)
         if not h_abs >= min_step:  # also a NaN step (a non-finite start)
             h_abs = min_step
@@ -324,7 +325,7 @@ def integrate_segment(
         newton_scale = atol + np.abs(y) * rtol  # the same for every retry of this step
         while True:
             if not h_abs >= min_step:
-                return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h_abs
+                return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 1, h_abs
             t_new = t + h_abs
             if t_new > t_bound:
                 t_new = t_bound
@@ -415,7 +416,7 @@ def integrate_segment(
         have_dense = True
         t_old, y_old, h_old = t, y, h
         g_new = event_values(y_new, p, limits, levels, offset)
-        k_sample, n_out, n_apo, hit, t_hit = after_step(
+        k_sample, n_apo, hit, t_hit = after_step(
             COLLOCATION,
             dense,
             t,
@@ -430,7 +431,6 @@ def integrate_segment(
             samples,
             k_sample,
             out_y,
-            n_out,
             apo_t,
             apo_y,
             n_apo,
@@ -441,9 +441,9 @@ def integrate_segment(
         )
         if hit >= 0:
             y_hit = collocation_state(dense, y, (t_hit - t) / h)
-            return n_out, out_y, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h_abs
+            return k_sample, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h_abs
         t = t_new
         y = y_new
         f = f_new
         g_old = g_new
-    return n_out, out_y, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h_abs
+    return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h_abs

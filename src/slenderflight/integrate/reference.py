@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from slenderflight.dynamics import rhs
-from slenderflight.integrate import APOGEE, Segment
+from slenderflight.integrate import APOGEE, Segment, sample_rows
 from slenderflight.integrate.common import validity_margin
 
 
@@ -30,6 +30,7 @@ def run_segment(
     method="DOP853",
     progress=None,
     rhs_function=rhs,
+    out=None,
 ) -> Segment:
     """One segment with ``solve_ivp``; same contract as the compiled ``run_segment``.
 
@@ -58,7 +59,8 @@ def run_segment(
     events = [ground, validity, apogee]
     for level, direction, _ in watch:
         events.append(_boundary(level, direction, p.joint_offset))
-    inside = samples[(samples > t0) & (samples <= t_bound)]
+    out, k_start = sample_rows(samples, t0, len(y0), out)
+    inside = samples[k_start : int(np.searchsorted(samples, t_bound, side="right"))]
     t_eval = inside if inside.size and inside[-1] == t_bound else np.append(inside, t_bound)
     sol = solve_ivp(
         rhs_function,
@@ -75,6 +77,8 @@ def run_segment(
     t_out = np.asarray(sol.t, dtype=float)
     y_out = np.asarray(sol.y, dtype=float).T.reshape(t_out.size, len(y0))
     on_grid = np.isin(t_out, inside)
+    k_end = k_start + int(np.count_nonzero(on_grid))  # solve_ivp returns a prefix of t_eval
+    out[k_start:k_end] = y_out[on_grid]
     event, t_end, y_end = -1, t_bound, (y_out[-1] if t_out.size else np.asarray(y0))
     if sol.status == 1:
         hits = [(te[0], k) for k, te in enumerate(sol.t_events) if te.size and k != APOGEE]
@@ -83,8 +87,8 @@ def run_segment(
     apo_t = np.asarray(sol.t_events[APOGEE], dtype=float)
     apo_y = np.asarray(sol.y_events[APOGEE], dtype=float).reshape(apo_t.size, len(y0))
     return Segment(
-        t=t_out[on_grid],
-        y=y_out[on_grid],
+        t=samples[k_start:k_end],
+        y=out[k_start:k_end],
         apogee_t=apo_t,
         apogee_y=apo_y,
         event=int(event),
@@ -92,6 +96,7 @@ def run_segment(
         y_end=np.asarray(y_end, dtype=float),
         n_rhs=int(sol.nfev),
         failed=sol.message if sol.status == -1 else "",
+        k_end=k_end,
     )
 
 
