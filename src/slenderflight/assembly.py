@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numpy as np
 
 from slenderflight.atmosphere import density_table
-from slenderflight.case import Case, Section
+from slenderflight.case import Case, CaseError, Section
 from slenderflight.modes import SectionModes, section_modes
 from slenderflight.state import StateLayout
 
@@ -179,9 +179,16 @@ def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals
 
 def assemble(case: Case) -> Model:
     """Assemble the numeric model of ``case``: modes, integrals, joint, loads, atmosphere."""
-    modes = tuple(section_modes(s) for s in case.sections)
+    modes, ints = [], []
+    for j, section in enumerate(case.sections):
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                modes.append(section_modes(section))
+                ints.append(section_integrals(section, modes[-1]))
+        except (np.linalg.LinAlgError, ArithmeticError, ValueError) as err:
+            raise CaseError(_non_finite_message(case, [(j, f"its modes fail ({err})")])) from None
+    modes = tuple(modes)
     layout = StateLayout(tuple(s.n_modes for s in case.sections))
-    ints = [section_integrals(s, m) for s, m in zip(case.sections, modes, strict=True)]
     n_max = max(1, *layout.n_modes)
 
     def vec(get) -> np.ndarray:
@@ -254,4 +261,78 @@ def assemble(case: Case) -> Model:
         atmosphere_density=density,
         atmosphere_scale_height=scale_height,
     )
+    check_finite(case, arrays)
     return Model(case=case, modes=modes, layout=layout, arrays=arrays)
+
+
+#: The case fields that feed each array of :class:`ModelArrays` (per section: under
+#: ``sections.j``), for the message of a non-finite model.
+_SOURCES = {
+    "length": ("length",),
+    "mass": ("mass_per_length", "length"),
+    "first_moment": ("mass_per_length", "length"),
+    "second_moment": ("mass_per_length", "length"),
+    "modal_inertia": ("mass_per_length", "length", "n_modes"),
+    "modal_moment": ("mass_per_length", "length", "n_modes"),
+    "modal_mass": ("mass_per_length", "length", "n_modes"),
+    "modal_stiff": ("bending_stiffness", "mass_per_length", "length", "n_modes"),
+    "modal_damp": ("modal_damping_ratio", "bending_stiffness", "mass_per_length"),
+    "tip_phi": ("n_modes", "n_elements", "length"),
+    "tip_slope": ("n_modes", "n_elements", "length"),
+}
+_SCALAR_SOURCES = {
+    "gravity": "gravity",
+    "reference_area": "aerodynamics.reference_area",
+    "drag_coefficient": "aerodynamics.drag_coefficient",
+    "joint_stiffness": "joint.stiffness",
+    "joint_half_width": "joint.freeplay_total_deg",
+    "joint_offset": "joint.offset_deg",
+    "joint_damping": "joint.damping",
+    "thrust_force": "thrust.force",
+    "misalignment_amplitude": "thrust.misalignment_amplitude_deg",
+    "misalignment_frequency": "thrust.misalignment_frequency",
+    "atmosphere_altitude": "aerodynamics.atmosphere",
+    "atmosphere_density": "aerodynamics.density",
+}
+
+
+def check_finite(case: Case, arrays: ModelArrays) -> None:
+    """Raise :class:`CaseError` naming the likely case fields if any array of the model is
+    not finite (the schema's bounds are meant to make this impossible)."""
+    problems: list[str] = []
+    sections: list[tuple[int, str]] = []
+    for name, value in arrays._asdict().items():
+        value = np.asarray(value, dtype=float)
+        if name == "atmosphere_scale_height":  # +inf: no exponential continuation
+            if np.isnan(value) or value <= 0.0:
+                problems.append(f"  aerodynamics.atmosphere: {name} is {float(value)!r}")
+            continue
+        if np.all(np.isfinite(value)):
+            continue
+        if name in _SCALAR_SOURCES:
+            problems.append(f"  {_SCALAR_SOURCES[name]}: {name} is not finite")
+            continue
+        for j in range(2):
+            if not np.all(np.isfinite(value[j])):
+                sections.append((j, f"{name} is not finite"))
+    if problems or sections:
+        raise CaseError(_non_finite_message(case, sections, problems))
+
+
+def _non_finite_message(
+    case: Case, sections: list[tuple[int, str]], problems: list[str] | None = None
+) -> str:
+    lines = list(problems or [])
+    for j, what in sections:
+        name = what.split(" ", 1)[0]
+        fields = _SOURCES.get(name, ("mass_per_length", "bending_stiffness", "lift_slope"))
+        if name.startswith("lift"):
+            fields = ("lift_slope", "length")
+        if what.startswith("its modes"):
+            fields = ("bending_stiffness", "mass_per_length", "n_elements")
+        first, *others = (f"sections.{j}.{f}" for f in fields)
+        also = f" (check also {', '.join(others)})" if others else ""
+        lines.append(f"  {first}: section {j + 1}: {what}{also}")
+    n = len(lines)
+    header = f"case {case.name!r} does not assemble to a finite model ({n} problem"
+    return header + ("s" if n != 1 else "") + "):\n" + "\n".join(lines)

@@ -19,51 +19,131 @@ Conventions (see ``docs/model.md``):
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from collections.abc import Callable
+from typing import Annotated, Any, Literal
 
 import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
+    ValidationError,
     field_validator,
     model_validator,
 )
+from pydantic_core import PydanticCustomError
 
 SCHEMA_VERSION = 1
 #: Upper bound of max_time * sample_rate (about 1 GB of samples for 24 states).
 MAX_SAMPLES = 5_000_000
 
+# Bounds of the schema. Each is physically generous (far beyond any vehicle this model
+# describes) and keeps every accepted case finite through assembly and the right-hand side:
+# the modal frequencies, masses, loads and the output grid stay well inside float range.
+#: Section length [m].
+LENGTH_RANGE = (1e-3, 1e4)
+#: Mass per unit length, uniform or at every table station [kg/m].
+MASS_PER_LENGTH_RANGE = (1e-6, 1e8)
+#: Bending stiffness EI, uniform or at every table station [N m^2].
+BENDING_STIFFNESS_RANGE = (1e-3, 1e15)
+#: Largest ratio of the largest to the smallest value of a mass or stiffness table: beyond
+#: it the finite-element eigenproblem loses every digit.
+MAX_TABLE_RATIO = 1e6
+#: Magnitude of a lift slope at a table station [1/(m rad)].
+MAX_LIFT_SLOPE = 1e6
+#: Stations of a table.
+MAX_TABLE_STATIONS = 1000
+#: Characters of a name.
+MAX_NAME_LENGTH = 200
+#: Joint stiffness K [N m/rad] and damping [N m s/rad].
+JOINT_STIFFNESS_RANGE = (1e-6, 1e12)
+MAX_JOINT_DAMPING = 1e9
+#: Gravity [m/s^2].
+MAX_GRAVITY = 1e3
+#: Reference area [m^2], air density [kg/m^3] and zero-lift drag coefficient.
+REFERENCE_AREA_RANGE = (1e-6, 1e3)
+MAX_DENSITY = 1e3
+MAX_DRAG_COEFFICIENT = 100.0
+#: Thrust [N], burn time [s] and misalignment frequency [rad/s].
+MAX_THRUST = 1e9
+MAX_BURN_TIME = 1e6
+MAX_MISALIGNMENT_FREQUENCY = 1e6
+#: Initial altitude [m], pitch rate [rad/s], modal displacement [m] and velocity [m/s].
+MAX_ALTITUDE = 1e6
+MAX_PITCH_RATE = 1e4
+MAX_MODAL_DISPLACEMENT = 1e4
+MAX_MODAL_VELOCITY = 1e6
+#: Solver: absolute tolerance, span [s], sample rate [Hz], contact switches, wall time [s].
+MIN_ATOL = 1e-30
+MAX_TIME_RANGE = (1e-6, 1e10)
+SAMPLE_RATE_RANGE = (1e-3, 1e5)
+MAX_SWITCHES = 1_000_000_000
+MAX_WALL_TIME = 1e7
+
+
+class CaseError(ValueError):
+    """A case file, dictionary or change that does not describe a valid case.
+
+    The message is a header line (what was read: file, dictionary or change) followed by one
+    indented line per problem, each naming the dotted field (``sections.0.length: ...``) and,
+    for a file, ``file:line:`` of that field first.
+    """
+
+
+def _bounded(lo: float | None = None, hi: float | None = None, **kw: Any) -> Any:
+    return Annotated[float, Field(ge=lo, le=hi, allow_inf_nan=False, **kw)]
+
+
 PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+Name = Annotated[str, Field(max_length=MAX_NAME_LENGTH)]
+
+
+def field_error(field: str, message: str) -> PydanticCustomError:
+    """A validation error of the sub-field ``field`` (dotted, relative to the model that
+    raises it), so that the message names the field itself, not only its block."""
+    return PydanticCustomError("case_field", "{message}", {"field": field, "message": message})
 
 
 class _Strict(BaseModel):
-    """Base for all schema blocks: unknown keys are errors, values are frozen."""
+    """Base for all schema blocks: unknown keys are errors, values are frozen, and types are
+    strict: no string, boolean or float is converted to a number, integer or boolean (an
+    integer is still a valid float: ``length = 5``)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
 
 class Table(_Strict):
     """A piecewise-linear distribution ``value(x)`` over a section, ``x`` from the joint.
 
     ``x`` must be strictly increasing, start at 0 and end at the section length (checked by
-    the section that owns the table).
+    the section that owns the table). Subclasses bound the values.
     """
 
-    x: list[FiniteFloat] = Field(min_length=2, description="stations from the joint [m]")
-    value: list[FiniteFloat] = Field(min_length=2, description="values at the stations")
+    x: list[_bounded(0.0, LENGTH_RANGE[1])] = Field(
+        min_length=2, max_length=MAX_TABLE_STATIONS, description="stations from the joint [m]"
+    )
+    value: list[FiniteFloat] = Field(
+        min_length=2, max_length=MAX_TABLE_STATIONS, description="values at the stations"
+    )
 
     @model_validator(mode="after")
     def _check_shape(self) -> Table:
         if len(self.x) != len(self.value):
-            raise ValueError(
+            raise field_error(
+                "value",
                 f"x has {len(self.x)} stations but value has {len(self.value)}; "
-                "they must have the same length"
+                "they must have the same length",
             )
-        if np.any(np.diff(self.x) <= 0.0):
-            raise ValueError("x must be strictly increasing")
+        for i in range(1, len(self.x)):
+            if self.x[i] <= self.x[i - 1]:
+                raise field_error(
+                    f"x.{i}",
+                    f"x must be strictly increasing (got {self.x[i]!r} after {self.x[i - 1]!r})",
+                )
         return self
 
     def evaluate(self, x: np.ndarray) -> np.ndarray:
@@ -71,21 +151,64 @@ class Table(_Strict):
         return np.interp(x, self.x, self.value)
 
 
-Distribution = PositiveFloat | Table
+class MassTable(Table):
+    """Mass per unit length at the stations [kg/m]."""
+
+    value: list[_bounded(*MASS_PER_LENGTH_RANGE)] = Field(
+        min_length=2, max_length=MAX_TABLE_STATIONS
+    )
+
+
+class StiffnessTable(Table):
+    """Bending stiffness at the stations [N m^2]."""
+
+    value: list[_bounded(*BENDING_STIFFNESS_RANGE)] = Field(
+        min_length=2, max_length=MAX_TABLE_STATIONS
+    )
+
+
+class LiftTable(Table):
+    """Lift slope at the stations [1/(m rad)]; any sign."""
+
+    value: list[_bounded(-MAX_LIFT_SLOPE, MAX_LIFT_SLOPE)] = Field(
+        min_length=2, max_length=MAX_TABLE_STATIONS
+    )
+
+
+def _distribution_kind(value: object) -> str:
+    """The branch of ``number | table`` the input means: a table for a mapping, else a number."""
+    return "table" if isinstance(value, dict | Table) else "number"
+
+
+#: Tags of the two branches of a distribution; they appear in pydantic's error locations.
+DISTRIBUTION_TAGS = ("number", "table")
+DISTRIBUTION_FIELDS = ("mass_per_length", "bending_stiffness")
+
+
+def _distribution(bounds: tuple[float, float], table: type[Table]) -> Any:
+    return Annotated[
+        Annotated[_bounded(*bounds), Tag("number")] | Annotated[table, Tag("table")],
+        Discriminator(_distribution_kind),
+    ]
+
+
+MassDistribution = _distribution(MASS_PER_LENGTH_RANGE, MassTable)
+StiffnessDistribution = _distribution(BENDING_STIFFNESS_RANGE, StiffnessTable)
+Distribution = float | Table
 
 
 class Section(_Strict):
     """One Euler-Bernoulli beam section, clamped at the joint for its modes."""
 
-    name: str = ""
-    length: PositiveFloat = Field(description="section length [m]")
-    mass_per_length: Distribution = Field(description="m(x) [kg/m]: uniform value or table")
-    bending_stiffness: Distribution = Field(description="EI(x) [N m^2]: uniform or table")
-    lift_slope: Table = Field(
+    name: Name = ""
+    length: _bounded(*LENGTH_RANGE) = Field(description="section length [m]")
+    mass_per_length: MassDistribution = Field(description="m(x) [kg/m]: uniform value or table")
+    bending_stiffness: StiffnessDistribution = Field(description="EI(x) [N m^2]: uniform or table")
+    lift_slope: LiftTable = Field(
         description="L_alpha(x): normal-force-coefficient slope per unit length "
         "[1/(m rad)] referred to the reference area"
     )
-    n_modes: int = Field(ge=0, le=8, strict=True, description="number of cantilever modes")
+    n_modes: int = Field(ge=0, le=8, description="number of cantilever modes")
     modal_damping_ratio: NonNegativeFloat = Field(default=0.0, lt=1.0)
     n_elements: int = Field(
         default=60, ge=4, le=400, description="finite elements for tabulated sections"
@@ -97,17 +220,29 @@ class Section(_Strict):
             table = getattr(self, field)
             if not isinstance(table, Table):
                 continue
-            if abs(table.x[0]) > 1e-12 or abs(table.x[-1] - self.length) > 1e-9 * self.length:
-                raise ValueError(
-                    f"{field}.x must run from 0 (the joint) to the section length "
-                    f"{self.length} m; got {table.x[0]} .. {table.x[-1]}"
+            if abs(table.x[0]) > 1e-12:
+                raise field_error(
+                    f"{field}.x.0",
+                    f"x must run from 0 (the joint) to the section length {self.length} m; "
+                    f"got {table.x[0]} .. {table.x[-1]}",
                 )
-            if field != "lift_slope" and min(table.value) <= 0.0:
-                raise ValueError(f"{field}.value must be > 0 everywhere")
+            if abs(table.x[-1] - self.length) > 1e-9 * self.length:
+                raise field_error(
+                    f"{field}.x.{len(table.x) - 1}",
+                    f"x must run from 0 (the joint) to the section length {self.length} m; "
+                    f"got {table.x[0]} .. {table.x[-1]}",
+                )
+            if field != "lift_slope" and max(table.value) > MAX_TABLE_RATIO * min(table.value):
+                raise field_error(
+                    f"{field}.value",
+                    f"the largest value is more than {MAX_TABLE_RATIO:.0e} times the smallest "
+                    f"({max(table.value)!r} / {min(table.value)!r})",
+                )
         if not self.is_uniform and self.n_modes > self.n_elements // 2:
-            raise ValueError(
+            raise field_error(
+                "n_elements",
                 f"n_modes ({self.n_modes}) needs n_elements >= {2 * self.n_modes} for a "
-                f"tabulated section; got n_elements = {self.n_elements}"
+                f"tabulated section; got n_elements = {self.n_elements}",
             )
         return self
 
@@ -142,14 +277,18 @@ class Joint(_Strict):
     (restoring) outside. ``freeplay_total_deg = 0`` is a linear spring.
     """
 
-    stiffness: PositiveFloat = Field(description="K outside the dead band [N m/rad]")
+    stiffness: _bounded(*JOINT_STIFFNESS_RANGE) = Field(
+        description="K outside the dead band [N m/rad]"
+    )
     freeplay_total_deg: NonNegativeFloat = Field(
         default=0.0, lt=90.0, description="total dead-band width [deg]"
     )
     offset_deg: FiniteFloat = Field(
         default=0.0, ge=-45.0, le=45.0, description="centre of the dead band [deg]"
     )
-    damping: NonNegativeFloat = Field(default=0.0, description="viscous damping [N m s/rad]")
+    damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
+        default=0.0, description="viscous damping [N m s/rad]"
+    )
 
     @property
     def half_width_rad(self) -> float:
@@ -165,12 +304,14 @@ class Joint(_Strict):
 class Aerodynamics(_Strict):
     """Quasi-steady strip aerodynamics and the atmosphere."""
 
-    reference_area: PositiveFloat = Field(description="S [m^2] the lift slopes refer to")
+    reference_area: _bounded(*REFERENCE_AREA_RANGE) = Field(
+        description="S [m^2] the lift slopes refer to"
+    )
     atmosphere: Literal["constant", "isa"] = "constant"
     density: PositiveFloat = Field(
-        default=1.225, description="air density for atmosphere='constant' [kg/m^3]"
+        default=1.225, le=MAX_DENSITY, description="air density for atmosphere='constant' [kg/m^3]"
     )
-    drag_coefficient: NonNegativeFloat = Field(
+    drag_coefficient: _bounded(0.0, MAX_DRAG_COEFFICIENT) = Field(
         default=0.0, description="zero-lift drag coefficient on S, acting at the joint"
     )
     enabled: bool = True
@@ -179,10 +320,10 @@ class Aerodynamics(_Strict):
 class Thrust(_Strict):
     """Follower thrust at the tail of section 1 along the local (deflected) tangent."""
 
-    force: NonNegativeFloat = Field(default=0.0, description="thrust [N]")
-    burn_time: NonNegativeFloat = Field(default=0.0, description="burn duration [s]")
+    force: _bounded(0.0, MAX_THRUST) = Field(default=0.0, description="thrust [N]")
+    burn_time: _bounded(0.0, MAX_BURN_TIME) = Field(default=0.0, description="burn duration [s]")
     misalignment_amplitude_deg: FiniteFloat = Field(default=0.0, ge=-10.0, le=10.0)
-    misalignment_frequency: NonNegativeFloat = Field(
+    misalignment_frequency: _bounded(0.0, MAX_MISALIGNMENT_FREQUENCY) = Field(
         default=0.0, description="omega of theta0*sin(omega t) [rad/s]"
     )
 
@@ -198,12 +339,14 @@ class Initial(_Strict):
     joint_angle_deg: FiniteFloat = Field(
         default=0.0, ge=-45.0, le=45.0, description="theta2 - theta1 at t = 0"
     )
-    pitch_rate: FiniteFloat = Field(default=0.0, description="theta1_dot = theta2_dot [rad/s]")
-    altitude: NonNegativeFloat = Field(default=0.0, description="Y of the joint [m]")
-    modal_displacement: list[list[FiniteFloat]] | None = Field(
-        default=None, description="eta per section [m of tip deflection per mode]"
+    pitch_rate: _bounded(-MAX_PITCH_RATE, MAX_PITCH_RATE) = Field(
+        default=0.0, description="theta1_dot = theta2_dot [rad/s]"
     )
-    modal_velocity: list[list[FiniteFloat]] | None = None
+    altitude: _bounded(0.0, MAX_ALTITUDE) = Field(default=0.0, description="Y of the joint [m]")
+    modal_displacement: (
+        list[list[_bounded(-MAX_MODAL_DISPLACEMENT, MAX_MODAL_DISPLACEMENT)]] | None
+    ) = Field(default=None, description="eta per section [m of tip deflection per mode]")
+    modal_velocity: list[list[_bounded(-MAX_MODAL_VELOCITY, MAX_MODAL_VELOCITY)]] | None = None
 
     @property
     def pitch_rad(self) -> float:
@@ -228,17 +371,22 @@ class Solver(_Strict):
         "default) and Radau (implicit Radau IIA); the others need scipy",
     )
     rtol: float = Field(default=1e-7, gt=1e-14, lt=1e-1)
-    atol: float = Field(default=1e-9, gt=0.0, lt=1.0)
-    max_time: PositiveFloat = Field(default=600.0, description="stop time if no impact [s]")
-    sample_rate: PositiveFloat = Field(default=100.0, le=1e5, description="output rate [Hz]")
+    atol: float = Field(default=1e-9, ge=MIN_ATOL, lt=1.0)
+    max_time: _bounded(*MAX_TIME_RANGE) = Field(
+        default=600.0, description="stop time if no impact [s]"
+    )
+    sample_rate: _bounded(*SAMPLE_RATE_RANGE) = Field(default=100.0, description="output rate [Hz]")
     max_joint_angle_deg: PositiveFloat = Field(default=30.0, le=180.0)
     max_angle_of_attack_deg: PositiveFloat = Field(default=30.0, le=90.0)
     max_tip_deflection_ratio: PositiveFloat = Field(
         default=0.1, le=1.0, description="|tip deflection| / length that stops the run"
     )
-    max_switches: int = Field(default=100_000, ge=1, description="joint contact switches")
+    max_switches: int = Field(
+        default=100_000, ge=1, le=MAX_SWITCHES, description="joint contact switches"
+    )
     max_wall_time: PositiveFloat | None = Field(
         default=None,
+        le=MAX_WALL_TIME,
         description="stop the flight (status 'wall_time') after this many seconds of wall "
         "time; none by default",
     )
@@ -247,18 +395,20 @@ class Solver(_Strict):
     def _bounded_output(self) -> Solver:
         samples = self.max_time * self.sample_rate
         if samples > MAX_SAMPLES:
-            raise ValueError(
+            raise field_error(
+                "sample_rate",
                 f"max_time * sample_rate = {samples:.3g} samples exceeds {MAX_SAMPLES:.0e}; "
-                "lower sample_rate or max_time"
+                "lower sample_rate or max_time",
             )
         return self
 
     @model_validator(mode="after")
     def _method_fits_backend(self) -> Solver:
         if self.backend == "compiled" and self.method not in COMPILED_METHODS:
-            raise ValueError(
+            raise field_error(
+                "method",
                 f"method {self.method!r} needs backend = 'scipy'; the compiled back-end "
-                f"has {' and '.join(COMPILED_METHODS)}"
+                f"has {' and '.join(COMPILED_METHODS)}",
             )
         return self
 
@@ -267,8 +417,8 @@ class Case(_Strict):
     """A complete, validated flight case."""
 
     schema_version: Literal[1] = SCHEMA_VERSION
-    name: str = "case"
-    gravity: NonNegativeFloat = Field(default=9.80665, description="g [m/s^2]")
+    name: Name = "case"
+    gravity: _bounded(0.0, MAX_GRAVITY) = Field(default=9.80665, description="g [m/s^2]")
     sections: list[Section] = Field(description="[aft (section 1), forward (section 2)]")
     joint: Joint
     aerodynamics: Aerodynamics
@@ -276,12 +426,29 @@ class Case(_Strict):
     initial: Initial
     solver: Solver = Solver()
 
+    @field_validator("schema_version", mode="before")
+    @classmethod
+    def _exact_version(cls, value: object) -> object:
+        # Literal[1] alone would take True and 1.0
+        if type(value) is not int or value != SCHEMA_VERSION:
+            raise PydanticCustomError(
+                "schema_version",
+                "{message}",
+                {"message": f"this version reads schema_version = {SCHEMA_VERSION} (an integer)"},
+            )
+        return value
+
     @field_validator("sections")
     @classmethod
     def _two_sections(cls, sections: list[Section]) -> list[Section]:
         if len(sections) != 2:
-            raise ValueError(
-                f"exactly 2 sections are supported (aft, forward); got {len(sections)}"
+            raise PydanticCustomError(
+                "section_count",
+                "{message}",
+                {
+                    "message": "exactly 2 sections are supported (aft, forward); "
+                    f"got {len(sections)}"
+                },
             )
         return sections
 
@@ -293,28 +460,145 @@ class Case(_Strict):
                 continue
             counts = [s.n_modes for s in self.sections]
             if len(values) != 2 or [len(v) for v in values] != counts:
-                raise ValueError(
-                    f"initial.{field} must hold one list per section with "
-                    f"{counts} entries; got {[len(v) for v in values]}"
+                raise field_error(
+                    f"initial.{field}",
+                    f"must hold one list per section with {counts} entries; "
+                    f"got {[len(v) for v in values]}",
                 )
         return self
 
     def with_changes(self, **changes: object) -> Case:
         """Return a re-validated copy with dotted-path changes, e.g. ``{"joint.stiffness": 1}``.
 
-        Sections are addressed as ``sections.0.n_modes``.
+        Sections are addressed as ``sections.0.n_modes``, table entries as
+        ``sections.0.lift_slope.value.1``. An unknown field, an index out of range, a path
+        through a value that has no fields, or an invalid new value raises :class:`CaseError`
+        naming the dotted path.
         """
         data = self.model_dump()
+        problems = []
         for path, value in changes.items():
-            keys = path.split(".")
-            node = data
-            for key in keys[:-1]:
-                node = node[int(key)] if isinstance(node, list) else node[key]
-            last = keys[-1]
-            if isinstance(node, list):
-                node[int(last)] = value
-            elif last not in node:
-                raise KeyError(f"unknown case field {path!r}")
-            else:
-                node[last] = value
-        return Case.model_validate(data)
+            problem = _set_path(data, path, value)
+            if problem:
+                problems.append(f"  {path}: {problem}")
+        if problems:
+            raise CaseError(problem_message(f"invalid change of case {self.name!r}", problems))
+        try:
+            return Case.model_validate(data)
+        except ValidationError as err:
+            raise CaseError(
+                problem_message(f"invalid change of case {self.name!r}", format_problems(err))
+            ) from None
+
+
+def _set_path(data: dict, path: str, value: object) -> str | None:
+    """Set ``value`` at the dotted ``path`` of ``data`` in place; the problem, if any."""
+    if not isinstance(path, str) or not path:
+        return "empty field path"
+    keys = path.split(".")
+    node: Any = data
+    for depth, key in enumerate(keys):
+        here = ".".join(keys[:depth]) or "the case"
+        last = depth == len(keys) - 1
+        if isinstance(node, list):
+            if not key.isdigit():
+                return f"{here} is a list: {key!r} is not an index (0, 1, ...)"
+            index = int(key)
+            if index >= len(node):
+                return f"index {index} out of range ({here} has {len(node)} entries)"
+            if last:
+                node[index] = value
+                return None
+            node = node[index]
+        elif isinstance(node, dict):
+            if key not in node:
+                return f"unknown field {key!r} in {here} (not part of the case schema)"
+            if last:
+                node[key] = value
+                return None
+            node = node[key]
+        else:
+            kind = "not set" if node is None else f"a {type(node).__name__}, not a block"
+            return f"{here} is {kind}: it has no field {key!r}"
+    return None
+
+
+def _shown(value: object) -> str:
+    if isinstance(value, bool | int | float | str):
+        text = repr(value)
+        return f" (got {text[:60]}...)" if len(text) > 64 else f" (got {text})"
+    return ""
+
+
+def _location(item: dict) -> tuple[str, ...]:
+    """The dotted path of one pydantic error: union tags dropped, the sub-field a model
+    validator named (:func:`field_error`) appended."""
+    loc = [str(part) for part in item["loc"]]
+    parts = [
+        part
+        for i, part in enumerate(loc)
+        if not (part in DISTRIBUTION_TAGS and i > 0 and loc[i - 1] in DISTRIBUTION_FIELDS)
+    ]
+    field = (item.get("ctx") or {}).get("field")
+    if item["type"] == "case_field" and field:
+        parts += str(field).split(".")
+    return tuple(parts)
+
+
+_BOUND_WORDS = {
+    "greater_than": ("gt", "greater than"),
+    "greater_than_equal": ("ge", "greater than or equal to"),
+    "less_than": ("lt", "less than"),
+    "less_than_equal": ("le", "less than or equal to"),
+}
+
+
+def _number(value: object) -> str:
+    """A bound as people write it: 1e-06, 0.001, 1e+15, 45."""
+    if isinstance(value, int | float) and not isinstance(value, bool):
+        short = f"{value:g}"
+        if float(short) == value:
+            return short
+    return str(value)
+
+
+def format_problems(
+    err: ValidationError,
+    prefix: tuple[str, ...] = (),
+    where: Callable[[tuple[str, ...]], str] | None = None,
+) -> list[str]:
+    """One indented line per problem: ``[where]dotted.field: message (got value)``.
+
+    ``prefix`` is prepended to every location; ``where(location)`` gives a position to
+    print first (``file:line: ``) or ``""``.
+    """
+    lines = []
+    for item in err.errors():
+        loc = prefix + _location(item)
+        msg = item["msg"]
+        if item["type"] == "extra_forbidden":
+            msg = "unknown key (not part of the case schema)"
+        elif (
+            item["type"] == "float_type"
+            and len(item["loc"]) >= 2
+            and item["loc"][-1] == "number"
+            and item["loc"][-2] in DISTRIBUTION_FIELDS
+        ):
+            msg = "Input should be a number or a table {x = [...], value = [...]}"
+        elif item["type"] in _BOUND_WORDS:
+            ctx = item.get("ctx") or {}
+            key, words = _BOUND_WORDS[item["type"]]
+            if key in ctx:
+                msg = f"Input should be {words} {_number(ctx[key])}"
+        shown = "" if item["type"] == "case_field" else _shown(item.get("input"))
+        position = where(loc) if where is not None else ""
+        line = f"  {position}{'.'.join(loc) or '(case)'}: {msg}{shown}"
+        if line not in lines:
+            lines.append(line)
+    return lines or ["  (case): invalid (no detail from the validator)"]
+
+
+def problem_message(header: str, lines: list[str]) -> str:
+    """``header (n problems):`` followed by the problem lines."""
+    n = len(lines)
+    return f"{header} ({n} problem{'s' if n != 1 else ''}):\n" + "\n".join(lines)

@@ -1,11 +1,18 @@
 """Case files (TOML) <-> :class:`~slenderflight.case.Case`.
 
-Unknown keys, wrong types and out-of-range values raise :class:`CaseError`, one message per
-problem that names the dotted field path (``sections.0.length``) and what is allowed.
+Unknown keys, wrong types and out-of-range values raise :class:`CaseError`: a header that
+says what was read, then one line per problem that names the dotted field path
+(``sections.0.length``) and what is allowed; for a file, each line starts with
+``file:line:`` of that field (best effort: the line of the key, else of its table).
+
+A case file must be a regular file of at most :data:`MAX_CASE_BYTES` bytes of UTF-8 TOML.
 """
 
 from __future__ import annotations
 
+import os
+import re
+import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -13,35 +20,21 @@ from typing import Any
 import tomli_w
 from pydantic import ValidationError
 
-from slenderflight.case import Case, Solver
+from slenderflight.case import Case, CaseError, Solver, format_problems, problem_message
 
+__all__ = [
+    "MAX_CASE_BYTES",
+    "CaseError",
+    "case_from_dict",
+    "case_from_toml",
+    "case_to_toml",
+    "load_case",
+    "solver_with",
+    "write_case",
+]
 
-class CaseError(ValueError):
-    """A case file or dictionary that does not describe a valid case."""
-
-
-def _format_errors(err: ValidationError, source: str, prefix: str = "") -> str:
-    lines = [f"invalid case {source}:"]
-    for item in err.errors():
-        value = item.get("input")
-        tags = [part for part in item["loc"] if _is_union_tag(part)]
-        # a uniform-or-table field reports both union branches; keep the one the user meant
-        if tags and ("Table" in tags[0]) != isinstance(value, dict):
-            continue
-        loc = prefix + ".".join(str(part) for part in item["loc"] if not _is_union_tag(part))
-        msg = item["msg"]
-        if item["type"] == "extra_forbidden":
-            msg = "unknown key (not part of the case schema)"
-        shown = "" if isinstance(value, dict | list) or value is None else f" (got {value!r})"
-        lines.append(f"  {loc or '<root>'}: {msg}{shown}")
-    return "\n".join(lines)
-
-
-def _is_union_tag(part: object) -> bool:
-    """Names pydantic inserts into error locations for the members of ``float | Table``."""
-    return isinstance(part, str) and (
-        part in {"constrained-float", "float", "Table"} or part.startswith("function-")
-    )
+#: Largest case file read [bytes] (1 MiB; the paper case is about 1 KiB).
+MAX_CASE_BYTES = 1 << 20
 
 
 def case_from_dict(data: dict[str, Any], source: str = "<dict>") -> Case:
@@ -49,7 +42,7 @@ def case_from_dict(data: dict[str, Any], source: str = "<dict>") -> Case:
     try:
         return Case.model_validate(data)
     except ValidationError as err:
-        raise CaseError(_format_errors(err, source)) from None
+        raise CaseError(problem_message(f"invalid case {source}", format_problems(err))) from None
 
 
 def solver_with(solver: Solver, **changes: Any) -> Solver:
@@ -59,21 +52,105 @@ def solver_with(solver: Solver, **changes: Any) -> Solver:
     try:
         return Solver.model_validate(data)
     except ValidationError as err:
-        raise CaseError(_format_errors(err, "options", prefix="solver.")) from None
+        lines = format_problems(err, prefix=("solver",))
+        raise CaseError(problem_message("invalid solver options", lines)) from None
+
+
+def case_from_toml(text: str, source: str = "<string>") -> Case:
+    """Parse and validate TOML text; problem lines start with ``source:line:``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(f"case file {source} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise CaseError(
+            f"case file {source} is not a case: tables or arrays nested too deeply"
+        ) from None
+    try:
+        return Case.model_validate(data)
+    except ValidationError as err:
+        lines_of = key_lines(text)
+
+        def where(loc: tuple[str, ...]) -> str:
+            for n in range(len(loc), 0, -1):
+                line = lines_of.get(loc[:n])
+                if line is not None:
+                    return f"{source}:{line}: "
+            return f"{source}: "
+
+        lines = format_problems(err, where=where)
+        raise CaseError(problem_message(f"invalid case file {source}", lines)) from None
+
+
+def read_case_text(path: str | Path) -> str:
+    """The text of a case file: a regular file of at most :data:`MAX_CASE_BYTES` of UTF-8.
+
+    Any other file (a directory, a FIFO, a device such as ``/dev/zero``, a larger file, a
+    file that is not UTF-8) raises :class:`CaseError` naming the file and the reason; nothing
+    is read from a file that is not regular.
+    """
+    name = os.fspath(path) if isinstance(path, str | os.PathLike) else repr(path)
+    if not isinstance(name, str) or not name.isprintable():
+        name = repr(name)
+
+    def fail(reason: str) -> CaseError:
+        return CaseError(f"cannot read case file {name}: {reason}")
+
+    try:
+        info = os.stat(path)
+    except ValueError:  # embedded NUL
+        raise fail("the path contains a NUL character") from None
+    except OSError as err:
+        raise fail(err.strerror or str(err)) from None
+    except TypeError:
+        raise fail("the path is not a string") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise fail(f"not a regular file ({_file_kind(info.st_mode)})")
+    if info.st_size > MAX_CASE_BYTES:
+        raise fail(f"{info.st_size} bytes; case files are limited to 1 MiB ({MAX_CASE_BYTES})")
+    try:
+        # O_NONBLOCK: should the path have become a FIFO since the stat, open() returns
+        # at once instead of waiting for a writer, and the fstat below refuses it
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        fd = os.open(path, flags)
+    except OSError as err:
+        raise fail(err.strerror or str(err)) from None
+    with os.fdopen(fd, "rb") as handle:
+        mode = os.fstat(handle.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            raise fail(f"not a regular file ({_file_kind(mode)})")
+        try:
+            raw = handle.read(MAX_CASE_BYTES + 1)
+        except OSError as err:
+            raise fail(err.strerror or str(err)) from None
+    if len(raw) > MAX_CASE_BYTES:
+        raise fail(f"more than {MAX_CASE_BYTES} bytes; case files are limited to 1 MiB")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        line = raw.count(b"\n", 0, err.start) + 1
+        raise fail(
+            f"not UTF-8 text (byte 0x{raw[err.start]:02x} at line {line}, offset {err.start})"
+        ) from None
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return kind
+    return "not a plain file"
 
 
 def load_case(path: str | Path) -> Case:
     """Read and validate a TOML case file."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise CaseError(f"cannot read case file {path}: {err.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise CaseError(f"case file {path} is not valid TOML: {err}") from None
-    return case_from_dict(data, source=str(path))
+    text = read_case_text(path)
+    return case_from_toml(text, source=os.fspath(path))
 
 
 _HEADER = """\
@@ -89,7 +166,135 @@ def case_to_toml(case: Case) -> str:
 
 
 def write_case(case: Case, path: str | Path) -> Path:
-    """Write ``case`` to ``path`` as TOML and return the path."""
+    """Write ``case`` to ``path`` as TOML (UTF-8) and return the path."""
     path = Path(path)
-    path.write_text(case_to_toml(case))
+    path.write_text(case_to_toml(case), encoding="utf-8")
     return path
+
+
+# --------------------------------------------------------------------------------------
+# Where each key of a TOML text is (for the file:line: of error messages)
+# --------------------------------------------------------------------------------------
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+_NEUTRAL = str.maketrans("[]{}=#", "______")
+
+
+def _nesting(text: str) -> int:
+    return text.count("[") + text.count("{") - text.count("]") - text.count("}")
+
+
+def _strip(line: str, state: list) -> str:
+    """``line`` with strings blanked and the comment removed; ``state[0]`` carries an open
+    multi-line string delimiter from line to line."""
+    out = []
+    i, n = 0, len(line)
+    while i < n:
+        quote = state[0]
+        if quote:
+            end = line.find(quote, i)
+            if end < 0:
+                return "".join(out)
+            out.append('""')
+            i = end + 3
+            state[0] = None
+            continue
+        c = line[i]
+        if c == "#":
+            break
+        if line.startswith(('"""', "'''"), i):
+            state[0] = line[i : i + 3]
+            i += 3
+            continue
+        if c in "\"'":
+            j = i + 1
+            while j < n and line[j] != c:
+                j += 2 if (c == '"' and line[j] == "\\") else 1
+            # keep quoted keys readable, but no bracket, '=' or '#' of a string counts
+            out.append(line[i : j + 1].translate(_NEUTRAL))
+            i = j + 1
+            continue
+        out.append(c)
+        i += 1
+    return "".join(out)
+
+
+def _key_parts(text: str) -> list[str] | None:
+    """The parts of a dotted (possibly quoted) key, or None if it is not a key."""
+    parts, rest = [], text.strip()
+    while rest:
+        if rest[0] in "\"'":
+            end = rest.find(rest[0], 1)
+            if end < 0:
+                return None
+            parts.append(rest[1:end])
+            rest = rest[end + 1 :].strip()
+        else:
+            m = _BARE_KEY.match(rest)
+            if not m:
+                return None
+            parts.append(m.group())
+            rest = rest[m.end() :].strip()
+        if rest.startswith("."):
+            rest = rest[1:].strip()
+        elif rest:
+            return None
+    return parts or None
+
+
+def key_lines(text: str) -> dict[tuple[str, ...], int]:
+    """Line number (from 1) of every key and table header of ``text``, by its path as
+    pydantic reports it (array-of-tables entries by index: ``("sections", "0", "length")``).
+
+    Best effort, for messages only: keys inside inline tables and multi-line arrays are
+    found on the line where their outer key is.
+    """
+    found: dict[tuple[str, ...], int] = {}
+    counts: dict[tuple[str, ...], int] = {}
+    table: tuple[str, ...] = ()
+    depth = 0
+    array: tuple[str, ...] | None = None  # the multi-line array being read, if any
+    item_count = 0
+    state: list = [None]
+    for number, raw in enumerate(text.splitlines(), start=1):
+        line = _strip(raw, state).strip()
+        if depth > 0:  # inside a multi-line array
+            if array is not None and depth == 1 and not any(c in line for c in "[]{}"):
+                for _ in filter(None, (item.strip() for item in line.split(","))):
+                    found.setdefault((*array, str(item_count)), number)
+                    item_count += 1
+            elif line != "]":
+                array = None  # nested values: their items stay on the key's line
+            depth = max(0, depth + _nesting(line))
+            continue
+        if not line:
+            continue
+        if line.startswith("["):
+            is_array = line.startswith("[[")
+            inner = line[2 : line.find("]]")] if is_array else line[1 : line.find("]")]
+            parts = _key_parts(inner)
+            if parts is None:
+                continue
+            path: tuple[str, ...] = ()
+            for k, part in enumerate(parts):
+                path += (part,)
+                if path in counts and (k < len(parts) - 1 or not is_array):
+                    path += (str(counts[path] - 1),)
+            if is_array:
+                counts[path] = counts.get(path, 0) + 1
+                found.setdefault(path, number)
+                path += (str(counts[path] - 1),)
+            table = path
+            found.setdefault(table, number)
+            continue
+        key, sep, value = line.partition("=")
+        parts = _key_parts(key) if sep else None
+        if parts is None:
+            continue
+        path = table
+        for part in parts:
+            path += (part,)
+            found.setdefault(path, number)
+        depth = max(0, _nesting(value))
+        array, item_count = (path, 0) if value.strip() == "[" else (None, 0)
+    return found

@@ -35,44 +35,45 @@ def test_valid_example_round_trips(tmp_path):
 
 @pytest.mark.parametrize("value", [-2.5, 0.0])
 def test_non_positive_length(tmp_path, value):
-    """Section lengths must be > 0."""
+    """Section lengths must be >= 1 mm."""
     msg = _error(tmp_path, lambda d: d["sections"][0].update(length=value))
-    assert "sections.0.length" in msg and "greater than 0" in msg
+    assert "sections.0.length" in msg and "greater than or equal to 0.001" in msg
 
 
 @pytest.mark.parametrize("value", [-10.0, 0.0])
 def test_non_positive_mass(tmp_path, value):
-    """Mass per length must be > 0."""
+    """Mass per length must be >= 1e-6 kg/m."""
     msg = _error(tmp_path, lambda d: d["sections"][1].update(mass_per_length=value))
-    assert "sections.1.mass_per_length" in msg and "greater than 0" in msg
+    assert "sections.1.mass_per_length: Input should be greater than or equal to 1e-06" in msg
 
 
 def test_non_positive_mass_table(tmp_path):
-    """A tabulated mass must be > 0 at every station."""
+    """A tabulated mass must be >= 1e-6 kg/m at every station; the station is named."""
     table = {"x": [0.0, 2.5], "value": [10.0, -1.0]}
     msg = _error(tmp_path, lambda d: d["sections"][0].update(mass_per_length=table))
-    assert "sections.0" in msg and "mass_per_length.value must be > 0" in msg
+    expected = "sections.0.mass_per_length.value.1: Input should be greater than or equal to 1e-06"
+    assert expected in msg and "(got -1.0)" in msg
 
 
 def test_non_monotonic_table(tmp_path):
     """Table stations must be strictly increasing."""
     table = {"x": [0.0, 1.5, 1.0, 2.5], "value": [1.0, 1.0, 1.0, 1.0]}
     msg = _error(tmp_path, lambda d: d["sections"][0].update(lift_slope=table))
-    assert "sections.0.lift_slope" in msg and "strictly increasing" in msg
+    assert "sections.0.lift_slope.x.2" in msg and "strictly increasing" in msg
 
 
 def test_table_must_span_section(tmp_path):
     """A table must run from the joint (0) to the section length."""
     table = {"x": [0.0, 2.0], "value": [3e5, 3e5]}
     msg = _error(tmp_path, lambda d: d["sections"][1].update(bending_stiffness=table))
-    assert "bending_stiffness.x must run from 0" in msg
+    assert "sections.1.bending_stiffness.x.1: x must run from 0" in msg
 
 
 def test_table_lengths_must_match(tmp_path):
     """x and value of a table have the same length."""
     table = {"x": [0.0, 1.0, 2.5], "value": [1.0, 1.0]}
     msg = _error(tmp_path, lambda d: d["sections"][1].update(lift_slope=table))
-    assert "sections.1.lift_slope" in msg and "same length" in msg
+    assert "sections.1.lift_slope.value" in msg and "same length" in msg
 
 
 def test_negative_freeplay(tmp_path):
