@@ -307,14 +307,19 @@ class OutputSet:
             ) from None
 
     def _remove_stale_staging(self) -> None:
-        """Temporary directories a killed writer left (ours: we hold the lock)."""
+        """Temporary directories and files a killed writer left (ours: we hold the lock)."""
         try:
             entries = list(os.scandir(self.directory))
         except OSError:
             return
         for entry in entries:
-            if entry.name.startswith(TMP_PREFIX) and entry.is_dir(follow_symlinks=False):
+            if not entry.name.startswith(TMP_PREFIX):
+                continue
+            if entry.is_dir(follow_symlinks=False):
                 shutil.rmtree(entry.path, ignore_errors=True)
+            elif entry.is_file(follow_symlinks=False):  # a manifest being written
+                with contextlib.suppress(OSError):
+                    os.unlink(entry.path)
 
     # ------------------------------------------------------------------ writing
     def path(self, name: str) -> Path:
