@@ -144,7 +144,7 @@ def _write_set(outputs, stage, meta: dict) -> list[Path]:
 
     On any failure the set is marked failed in the manifest (never a mixture of two runs).
     """
-    from slenderflight.output import WriteError
+    from slenderflight.output import WriteError, describe_os_error
 
     try:
         stage(outputs)
@@ -155,7 +155,9 @@ def _write_set(outputs, stage, meta: dict) -> list[Path]:
             f"interrupted while writing {outputs.directory}; its {outputs.command} set is "
             "marked failed in manifest.json"
         ) from None
-    except WriteError as err:
+    except (WriteError, OSError) as err:  # OSError: a library writing into the staging dir
+        if not isinstance(err, WriteError):
+            err = f"cannot write the results to {outputs.directory}: {describe_os_error(err)}"
         outputs.fail(str(err), **meta)
         raise WriteError(
             f"{err}; the {outputs.command} set there is marked failed in manifest.json"

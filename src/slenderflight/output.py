@@ -354,8 +354,10 @@ class OutputSet:
     # ------------------------------------------------------------------ swap
     def _previous_names(self, manifest: dict) -> list[str]:
         entry = manifest.get("sets", {}).get(self.command)
-        if isinstance(entry, dict) and isinstance(entry.get("files"), dict):
-            names = list(entry["files"])
+        if isinstance(entry, dict):  # a set being replaced also lists the names it touches
+            files, replacing = entry.get("files", {}), entry.get("replacing", [])
+            names = list(files) if isinstance(files, dict) else []
+            names += [n for n in replacing if n not in names] if isinstance(replacing, list) else []
         elif manifest:
             names = []
         else:  # no manifest: a directory from before manifests, or a fresh one
@@ -391,8 +393,11 @@ class OutputSet:
             _fsync_dir(self.staging)
             previous = self._previous_names(read_manifest(d))
             base = {"slenderflight_version": package_version(), **meta}
+            touched = previous + [n for n in files if n not in previous]
             self._write_manifest(
-                self._manifest_with({**base, "state": "writing", "started": _now()})
+                self._manifest_with(
+                    {**base, "state": "writing", "started": _now(), "replacing": touched}
+                )
             )
             for name in previous:
                 if name not in files and _is_regular(d / name):
@@ -422,6 +427,7 @@ class OutputSet:
         previous: list[str] = []
         with contextlib.suppress(OSError):
             previous = self._previous_names(read_manifest(d))
+        entry["replacing"] = previous + [n for n in self.names if n not in previous]
         try:
             self._write_manifest(self._manifest_with(entry))
         except OSError:  # no room even for the manifest: claim nothing, then free space

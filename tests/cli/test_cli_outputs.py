@@ -371,3 +371,24 @@ def test_sigkill_during_a_real_run_keeps_the_previous_result(tmp_path, case):
     assert json.loads((out / "summary.json").read_text())["flight_time_s"] == 0.1
     assert not [p for p in out.iterdir() if p.name.startswith(output.TMP_PREFIX)]
     assert os.listdir(out)  # lock, manifest and the set
+
+
+def test_real_disk_full(tmp_path, case, capsys):
+    """`run` onto a 120 kB tmpfs (root only): one line, exit 4, no crash, the set marked
+    failed; a run without plots then fits."""
+    mnt = tmp_path / "mnt"
+    mnt.mkdir()
+    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=120k", "tmpfs", str(mnt)])
+    if proc.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        out = mnt / "out"
+        assert main(["run", case, "-o", str(out)]) == 4
+        lines = _err_lines(capsys)
+        assert len(lines) == 1 and "no space left on the device" in lines[0], lines
+        assert read_manifest(out)["sets"]["run"]["state"] == "failed"
+        assert {p.name for p in out.iterdir()} == {output.LOCK, output.MANIFEST}
+        assert main(["run", case, "-o", str(out), "--no-plots"]) == 0
+        assert set(read_set(out)["files"]) == RUN_FILES
+    finally:
+        subprocess.run(["umount", str(mnt)], check=False)

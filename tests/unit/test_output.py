@@ -40,7 +40,12 @@ def _contents(directory) -> dict[str, bytes]:
     }
 
 
-OLD = {"trajectory.nc": b"old nc", "summary.json": b"old json", "trajectory.png": b"old png"}
+OLD = {
+    "trajectory.nc": b"old nc",
+    "summary.json": b"old json",
+    "trajectory.png": b"old png",
+    "joint_angle.png": b"old png 2",
+}
 NEW = {"trajectory.nc": b"new nc" * 1000, "summary.json": b"new json"}
 
 
@@ -270,7 +275,7 @@ _KILLER = textwrap.dedent(
     import os, signal, sys
     from slenderflight import output
     directory, kill_at = sys.argv[1], sys.argv[2]
-    real_write, real_replace = output._write_new_file, os.replace
+    real_write, real_replace, real_unlink = output._write_new_file, os.replace, os.unlink
 
     def write(path, data):
         real_write(path, data)
@@ -282,8 +287,14 @@ _KILLER = textwrap.dedent(
         if kill_at == "swap" and str(dst).endswith("trajectory.nc"):
             os.kill(os.getpid(), signal.SIGKILL)
 
+    def unlink(path, *a, **k):
+        real_unlink(path, *a, **k)
+        if kill_at == "unlink" and str(path).endswith(".png"):  # one old plot of two gone
+            os.kill(os.getpid(), signal.SIGKILL)
+
     output._write_new_file = write
     os.replace = replace
+    os.unlink = unlink
     with output.OutputSet(directory, "run") as out:
         out.write_bytes("trajectory.nc", b"new nc" * 1000)
         out.write_bytes("summary.json", b"new json")
@@ -292,10 +303,12 @@ _KILLER = textwrap.dedent(
 )
 
 
-@pytest.mark.parametrize("kill_at", ["staging", "swap"])
+@pytest.mark.parametrize("kill_at", ["staging", "unlink", "swap"])
 def test_sigkill_mid_write(tmp_path, kill_at):
     """A writer SIGKILLed inside a write: while staging, the old set stays complete and
-    verified; inside the swap, the manifest says 'writing' (never 'complete' on a mix)."""
+    verified; inside the swap (removing the old files or renaming the new ones in), the
+    manifest says 'writing' (never 'complete' on a mix), and the next writer leaves no
+    file of either behind."""
     d = tmp_path / "o"
     _write(d, OLD)
     proc = subprocess.run([sys.executable, "-c", _KILLER, str(d), kill_at], capture_output=True)
