@@ -10,6 +10,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from slenderflight.assembly import assemble
@@ -496,7 +497,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         args = build_parser().parse_args(argv)
-        return args.func(args)
+        with warnings.catch_warnings():
+            # warnings (a slow flight, capped workers) as one line each on stderr
+            warnings.showwarning = _show_warning
+            return args.func(args)
     except (CaseError, UsageError, OutputError) as err:
         _error(_one_error(err))
         return EXIT_USAGE
@@ -514,6 +518,10 @@ def main(argv: list[str] | None = None) -> int:
             raise
         _say("interrupted; nothing written")
         return EXIT_INTERRUPTED
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    _say(f"warning: {message}")
 
 
 def _say(line: str) -> None:

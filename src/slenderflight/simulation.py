@@ -311,13 +311,16 @@ def estimated_cost(model: Model, opts) -> dict[str, float]:
     """A lower bound of a flight's cost from what must be resolved, before flying it.
 
     * the span: ``max_time``, or less where gravity brings the vehicle down sooner (a
-      vertical shot with the whole thrust impulse: ``burn + 2 v_max / g`` plus the fall from
-      the initial altitude);
+      vertical shot with the whole thrust impulse: ``burn + v_max / g`` plus the fall from
+      the apex and the initial altitude);
     * an explicit method needs ``omega_top h <= 5.96`` on the undamped top structural mode
-      (its cantilever frequency, the highest of both sections);
-    * any method needs a few steps per period of the thrust misalignment (taken as 10).
+      (its cantilever frequency, the highest of both sections), over the whole span;
+    * any method needs at least two steps per period of the thrust misalignment during the
+      burn (DOP853 takes 3-8 at rtol 1e-7).
 
-    Returns the span, the step floor, the evaluations and the wall time it implies.
+    Returns the span, the step floor of the piece that costs most and what sets it
+    (``cause``: "structure" or "thrust"; "" when nothing does), the evaluations (12 per step)
+    and the wall time they imply.
     """
     case = model.case
     span = opts.max_time
@@ -330,23 +333,23 @@ def estimated_cost(model: Model, opts) -> dict[str, float]:
         fall = math.sqrt(2.0 * (case.initial.altitude + v_max**2 / (2.0 * g)) / g)
         span = min(span, case.thrust.burn_time + v_max / g + fall)
     omega_top = max((float(np.max(m.frequencies)) for m in model.modes if m.n_modes), default=0.0)
-    floors = [math.inf]
+    pieces = {}  # what sets a step floor: (duration, floor)
     if opts.method in ("DOP853", "RK45") and omega_top > 0.0:
-        floors.append(DOP853_IMAGINARY_LIMIT / omega_top)
-    if case.thrust.force > 0.0 and case.thrust.misalignment_amplitude_deg != 0.0:
-        omega = case.thrust.misalignment_frequency
-        if omega > 0.0:
-            floors.append(2.0 * math.pi / omega / 10.0)
-    step = min(floors)
-    steps = span / step if math.isfinite(step) else 0.0
-    evaluations = 12.0 * steps
+        pieces["structure"] = (span, DOP853_IMAGINARY_LIMIT / omega_top)
+    omega = case.thrust.misalignment_frequency
+    if case.thrust.force > 0.0 and case.thrust.misalignment_amplitude_deg != 0.0 and omega > 0:
+        pieces["thrust"] = (min(case.thrust.burn_time, span), math.pi / omega)
+    steps = {name: duration / floor for name, (duration, floor) in pieces.items()}
+    cause = max(steps, key=steps.get) if steps else ""
+    evaluations = 12.0 * sum(steps.values())
     per_second = _EVALUATIONS_PER_SECOND_12 * 12.0 / model.layout.n_state
     return {
         "span_s": span,
-        "step_floor_s": step,
+        "step_floor_s": pieces[cause][1] if cause else math.inf,
         "evaluations": evaluations,
         "wall_time_s": evaluations / per_second,
         "omega_top": omega_top,
+        "cause": cause,
     }
 
 
@@ -356,12 +359,7 @@ def warn_if_slow(model: Model, opts) -> None:
     cost = estimated_cost(model, opts)
     if cost["wall_time_s"] <= SLOW_FLIGHT_SECONDS:
         return
-    explicit = (
-        opts.method in ("DOP853", "RK45")
-        and cost["omega_top"] > 0.0
-        and math.isclose(cost["step_floor_s"], DOP853_IMAGINARY_LIMIT / cost["omega_top"])
-    )
-    if explicit:
+    if cost["cause"] == "structure":
         why = (
             f"the top structural mode ({cost['omega_top']:.3g} rad/s) holds the explicit "
             f"{opts.method} to steps below {cost['step_floor_s']:.2g} s; "
@@ -370,12 +368,12 @@ def warn_if_slow(model: Model, opts) -> None:
     else:
         why = (
             f"the thrust misalignment ({model.case.thrust.misalignment_frequency:.3g} rad/s) "
-            f"needs steps below {cost['step_floor_s']:.2g} s"
+            f"needs steps below {cost['step_floor_s']:.2g} s during the burn"
         )
     warnings.warn(
         f"this flight is estimated to take more than {cost['wall_time_s']:.3g} s "
-        f"({cost['evaluations']:.3g} right-hand-side evaluations over {cost['span_s']:.3g} s "
-        f"of flight): {why}; solver.max_wall_time bounds it",
+        f"({cost['evaluations']:.3g} right-hand-side evaluations over up to "
+        f"{cost['span_s']:.3g} s of flight): {why}; solver.max_wall_time bounds it",
         SlowFlightWarning,
         stacklevel=3,
     )

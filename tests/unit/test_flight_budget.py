@@ -102,21 +102,34 @@ def test_flight_to_impact_does_not_depend_on_the_grid_past_impact():
     assert short.events == long.events
 
 
-def test_cost_estimate_is_a_lower_bound_of_the_evaluations():
-    """Three modes per section, linear joint, 0.2 s: DOP853's evaluations are at least the
-    estimate from the top cantilever mode against its imaginary-axis stability limit (5.96;
-    the method is held by accuracy above that floor on these flights)."""
-    model = make_model(3, joint={"freeplay_total_deg": 0.0})
+@pytest.mark.parametrize(
+    ("n_modes", "changes", "cause"),
+    [
+        (3, {"joint.freeplay_total_deg": 0.0}, "structure"),
+        (
+            0,
+            {"thrust.misalignment_amplitude_deg": 0.5, "thrust.misalignment_frequency": 1e5},
+            "thrust",
+        ),
+    ],
+)
+def test_cost_estimate_is_a_lower_bound_of_the_evaluations(n_modes, changes, cause):
+    """0.2 s of flight: DOP853's evaluations are at least the estimate. Three modes, linear
+    joint: the top cantilever mode against DOP853's imaginary-axis stability limit (5.96; the
+    method is held by accuracy above that floor on these flights). A thrust misalignment of
+    1e5 rad/s: two steps per period (Nyquist; DOP853 takes 3-8)."""
+    case = sf.paper_case(n_modes).with_changes(**changes)
+    model = sf.assemble(case)
     traj = sf.simulate(model, max_time=0.2)
-    cost = estimated_cost(model, model.case.solver.model_copy(update={"max_time": 0.2}))
-    assert cost["span_s"] == pytest.approx(0.2)
+    cost = estimated_cost(model, case.solver.model_copy(update={"max_time": 0.2}))
+    assert cost["span_s"] == pytest.approx(0.2) and cost["cause"] == cause
     assert 0 < cost["evaluations"] <= traj.n_rhs, (cost, traj.n_rhs)
 
 
 def test_slow_flights_warn_before_they_start():
     """No warning for the paper's example; a warning naming the cause for a structure whose
     top mode holds the explicit method (EI 1e12 N m^2, 8 modes), none for Radau there; and
-    one for a thrust misalignment of 1e5 rad/s whatever the method."""
+    one for a thrust misalignment of 1e6 rad/s over a 100 s burn whatever the method."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         warn_if_slow(sf.assemble(sf.paper_case()), sf.paper_case().solver)
@@ -130,7 +143,11 @@ def test_slow_flights_warn_before_they_start():
         warnings.simplefilter("error")
         warn_if_slow(model, stiff.solver.model_copy(update={"method": "Radau"}))
     wobble = sf.paper_case(0).with_changes(
-        **{"thrust.misalignment_amplitude_deg": 0.5, "thrust.misalignment_frequency": 1e5}
+        **{
+            "thrust.misalignment_amplitude_deg": 0.5,
+            "thrust.misalignment_frequency": 1e6,
+            "thrust.burn_time": 100.0,
+        }
     )
     with pytest.warns(SlowFlightWarning, match="misalignment"):
         warn_if_slow(sf.assemble(wobble), wobble.solver)
