@@ -364,6 +364,7 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
 def cmd_reproduce(args) -> int:
     """Every table and figure of the paper, beside the paper's numbers, as a report."""
+    from slenderflight.output import ReportDirectory, WriteError, describe_os_error
     from slenderflight.report import write_report
     from slenderflight.reproduce import Plan, distinct_flights, run
 
@@ -388,9 +389,16 @@ def cmd_reproduce(args) -> int:
             flush=True,
         )
 
-    result = run(plan, workers=args.workers, progress=progress)
-    report = write_report(result, args.output)
-    print(f"wrote {report} ({(time.perf_counter() - start) / 60:.1f} min)")
+    with ReportDirectory(args.output) as out:  # checked and locked before the work
+        result = run(plan, workers=args.workers, progress=progress)
+        try:
+            report = write_report(result, out.staging)
+        except OSError as err:
+            raise WriteError(
+                f"cannot write the report to {args.output}: {describe_os_error(err)}"
+            ) from None
+        target = out.commit()
+    print(f"wrote {target / report.name} ({(time.perf_counter() - start) / 60:.1f} min)")
     return 0
 
 

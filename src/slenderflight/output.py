@@ -462,3 +462,107 @@ class OutputSet:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+REPORT_MARK = ".slenderflight-report"
+
+
+class ReportDirectory:
+    """A directory tree (``reproduce``'s report with its ``data/`` folder) replaced whole.
+
+    Opening it checks the target before any work (not a file, not a symlink, and either
+    absent, empty or a previous report: a directory holding :data:`REPORT_MARK`) and takes
+    a lock beside it (``.<name>.slenderflight.lock`` in the parent). The tree is built in
+    :attr:`staging`, a hidden sibling on the same filesystem; :meth:`commit` renames the
+    previous report aside, renames the new one into place and removes the old one. A reader
+    finds the complete previous report, the complete new one, or (after a kill between the
+    two renames) none; never a mixture. What a killed run left beside the target is removed
+    by the next one.
+    """
+
+    def __init__(self, target: str | Path) -> None:
+        self.target = Path(target)
+        self.parent = self.target.parent
+        name = self.target.name
+        if not name or name in (".", ".."):
+            raise OutputError(f"report directory {target!s}: give a directory name")
+        self._prefix = f".{name}.slenderflight-"
+        self._lock_fd: int | None = None
+        self.staging: Path | None = None
+        t = self.target
+        if t.is_symlink() or (t.exists() and not t.is_dir()):
+            raise OutputError(f"report directory {t} is not a directory")
+        if t.is_dir() and any(True for _ in t.iterdir()) and not (t / REPORT_MARK).exists():
+            raise OutputError(
+                f"report directory {t} holds other files; give a new or empty directory "
+                "(a previous report is replaced)"
+            )
+        try:
+            self.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(
+                self.parent / f"{self._prefix}lock",
+                os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC,
+                0o644,
+            )
+        except OSError as err:
+            raise OutputError(
+                f"cannot write beside report directory {t}: {describe_os_error(err)}"
+            ) from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            os.close(fd)
+            raise OutputError(
+                f"report directory {t} is in use by another slenderflight process"
+            ) from None
+        self._lock_fd = fd
+        for entry in os.scandir(self.parent):  # what a killed run left (we hold the lock)
+            if entry.name.startswith(self._prefix) and entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path, ignore_errors=True)
+        try:
+            self.staging = Path(tempfile.mkdtemp(dir=self.parent, prefix=f"{self._prefix}new-"))
+            self.staging.chmod(0o755)  # mkdtemp's 0700 would become the report's mode
+        except OSError as err:
+            self.close()
+            raise OutputError(
+                f"cannot write beside report directory {t}: {describe_os_error(err)}"
+            ) from None
+
+    def commit(self) -> Path:
+        """Swap the staged tree in; returns the target."""
+        try:
+            _write_new_file(
+                self.staging / REPORT_MARK,
+                json.dumps(
+                    {"slenderflight_version": package_version(), "written": _now()}
+                ).encode(),
+            )
+            old = None
+            if self.target.exists():
+                old = Path(tempfile.mkdtemp(dir=self.parent, prefix=f"{self._prefix}old-"))
+                os.rename(self.target, old / "report")
+            os.rename(self.staging, self.target)
+            self.staging = None
+            _fsync_dir(self.parent)
+        except OSError as err:
+            raise WriteError(
+                f"cannot write the report to {self.target}: {describe_os_error(err)}"
+            ) from None
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        return self.target
+
+    def close(self) -> None:
+        """Remove what is left of the staging tree and release the lock."""
+        if self.staging is not None:
+            shutil.rmtree(self.staging, ignore_errors=True)
+            self.staging = None
+        if self._lock_fd is not None:
+            os.close(self._lock_fd)
+            self._lock_fd = None
+
+    def __enter__(self) -> ReportDirectory:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
