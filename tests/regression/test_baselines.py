@@ -13,15 +13,18 @@ sensitivity study of ``benchmarks/regenerate_baselines.py`` (rules in
 round-off. A failure names the quantity with the observed value, the baseline and the
 tolerance.
 
-Chaos. The two freeplay flights rattle between the joint stops thousands of times, and
-after the first seconds each contact sequence depends on the last bits of the state: the
-switch count changes with the tolerance and with 1e-9 perturbations. For those flights the
-switch count is compared only as a statistic, within ten times its largest change in the
-study, and the summary quantities carry the correspondingly wider tolerances the study
-measured; the early sampled states, where the flight is still predictable, are the tight
-checks. The rigid flight has no freeplay and is predictable to impact; its switch count
-(zero) is compared exactly. The final joint region and the status are compared exactly
-where the whole study agreed on them (``"check": "exact"`` in the JSON).
+Chaos. The printed example is predictable to impact: every run of the study (rtol 1e-9,
+1e-10, four 1e-9 perturbations) gives its 217 joint switches, and the count is compared
+exactly; range to 4 cm of 315 km. The 3 kN Table 6 flight is chaotic: the joint rattles
+between its stops thousands of times and each contact sequence is set by the last bits of
+the state (12919 switches at the default tolerance, 3043 to 6599 in the study's runs). Its
+switch count and its time slack and on the upper stop are therefore not compared (stored
+with ``"check": "none"``: ten times the study's spread would exceed the values), and its
+range, apogee and flight time carry the wider tolerances the study measured (range
+19.6 m); its early sampled states, where the flight is still predictable, are the tight
+checks (position to 1e-8 relative). The rigid flight has no freeplay and is predictable to
+impact; its switch count (zero) is compared exactly. The final joint region and the status
+agreed over the whole study for every flight and are compared exactly.
 
 The baselines never change by themselves: a deliberate change of the results is followed
 by ``python benchmarks/regenerate_baselines.py --write`` and a review of what it prints.
@@ -74,6 +77,16 @@ def test_baselines_record_how_they_were_made():
         assert meta.get(key), f"baselines.json lacks meta.{key}"
     assert meta["command"] == REGENERATE
     assert set(baselines()["flights"]) == set(bq.FLIGHTS)
+
+
+@pytest.mark.parametrize("name", list(bq.FLIGHTS))
+def test_baseline_is_of_the_flight_defined_here(name):
+    """The stored flight is the one ``baseline_quantities.FLIGHTS`` defines (an edited
+    definition needs a deliberate regeneration)."""
+    entry, spec = baselines()["flights"][name], bq.FLIGHTS[name]
+    assert entry["n_modes"] == spec["n_modes"]
+    assert entry["changes"] == spec["changes"]
+    assert entry["sample_times_s"] == list(spec["sample_times"])
 
 
 @pytest.mark.parametrize("name", list(bq.FLIGHTS))
