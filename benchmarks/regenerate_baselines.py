@@ -18,7 +18,8 @@ Rules (the module docstring of ``baseline_quantities`` has the reasoning):
   in each joint region of a chaotic flight) is stored but marked ``"check": "none"``;
 * the switch count: exact where every run of the study gives the same count, otherwise a
   statistic with ``tol = MARGIN * max |count - baseline|`` over the study, or not compared
-  where that tolerance would reach the count itself (a chaotic flight);
+  where that tolerance would reach the count itself (a chaotic flight: then the time in
+  each joint region is not compared either);
 * the final joint region and the status: exact where every run of the study agrees,
   otherwise not compared (and the JSON says so);
 * the divergence speed: the larger study change, with Brent's bracket (0.001 m/s) as the
@@ -168,6 +169,9 @@ def study_flight(name: str, log) -> dict:
         "tol": bq.MARGIN * spread,
         "study": counts,
     }
+    if check == "none":  # chaotic contact sequence: the time in each region is not predictable
+        for region in ("lower", "slack", "upper"):
+            quantities[f"time_{region}_s"]["check"] = "none"
     for key in ("final_joint_region", "status"):
         seen = [r[key][0] for r in runs]
         entry[key] = {

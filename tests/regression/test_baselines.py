@@ -18,8 +18,8 @@ Chaos. The printed example is predictable to impact: every run of the study (rto
 exactly; range to 4 cm of 315 km. The 3 kN Table 6 flight is chaotic: the joint rattles
 between its stops thousands of times and each contact sequence is set by the last bits of
 the state (12919 switches at the default tolerance, 3043 to 6599 in the study's runs). Its
-switch count and its time slack and on the upper stop are therefore not compared (stored
-with ``"check": "none"``: ten times the study's spread would exceed the values), and its
+switch count and its time in each joint region are therefore not compared (stored with
+``"check": "none"``: ten times the study's spread would exceed the values), and its
 range, apogee and flight time carry the wider tolerances the study measured (range
 19.6 m); its early sampled states, where the flight is still predictable, are the tight
 checks (position to 1e-8 relative). The rigid flight has no freeplay and is predictable to
