@@ -75,6 +75,8 @@ MAX_ALTITUDE = 1e6
 MAX_PITCH_RATE = 1e4
 MAX_MODAL_DISPLACEMENT = 1e4
 MAX_MODAL_VELOCITY = 1e6
+#: Smallest rtol solve_ivp takes as given (100 machine epsilons; it raises smaller ones).
+SCIPY_MIN_RTOL = 100 * float(np.finfo(float).eps)
 #: Solver: absolute tolerance, span [s], sample rate [Hz], contact switches, wall time [s].
 MIN_ATOL = 1e-30
 MAX_TIME_RANGE = (1e-6, 1e10)
@@ -399,6 +401,16 @@ class Solver(_Strict):
                 "sample_rate",
                 f"max_time * sample_rate = {samples:.3g} samples exceeds {MAX_SAMPLES:.0e}; "
                 "lower sample_rate or max_time",
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _scipy_rtol(self) -> Solver:
+        if self.backend == "scipy" and self.rtol < SCIPY_MIN_RTOL:
+            raise field_error(
+                "rtol",
+                f"rtol below {SCIPY_MIN_RTOL:.3g} (100 machine epsilons) needs backend = "
+                "'compiled'; solve_ivp would raise it",
             )
         return self
 

@@ -152,3 +152,322 @@ def test_missing_file(tmp_path):
     """A missing file gives a CaseError."""
     with pytest.raises(sf.CaseError, match="cannot read case file"):
         sf.load_case(tmp_path / "nope.toml")
+
+
+# --------------------------------------------------------------------------------------
+# strict types: nothing is coerced
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("block", "key", "value", "words"),
+    [
+        ("sections.0", "length", "2.5", "valid number (got '2.5')"),
+        ("thrust", "force", True, "valid number (got True)"),
+        ("aerodynamics", "enabled", "off", "valid boolean (got 'off')"),
+        ("sections.0", "n_elements", 60.0, "valid integer (got 60.0)"),
+        ("sections.1", "n_modes", 2.0, "valid integer (got 2.0)"),
+        ("solver", "max_switches", True, "valid integer (got True)"),
+        ("aerodynamics", "atmosphere", 1, "'constant' or 'isa'"),
+        ("", "schema_version", True, "schema_version = 1"),
+        ("", "schema_version", 1.0, "schema_version = 1"),
+        ("", "name", 7, "valid string"),
+    ],
+)
+def test_no_type_coercion(tmp_path, block, key, value, words):
+    """Strings, booleans and floats are never converted to numbers, integers or booleans."""
+
+    def mutate(d):
+        node = d
+        for part in filter(None, block.split(".")):
+            node = node[int(part)] if isinstance(node, list) else node[part]
+        node[key] = value
+
+    msg = _error(tmp_path, mutate)
+    field = f"{block}.{key}" if block else key
+    assert f"{field}: " in msg and words in msg
+
+
+def test_integers_are_floats(tmp_path):
+    """An integer is a valid float (TOML `stiffness = 600000`), and reads back as a float."""
+    data = paper_case_dict()
+    data["joint"]["stiffness"] = 600000
+    data["gravity"] = 10
+    data["sections"][0]["lift_slope"]["x"][0] = 0
+    case = sf.load_case(_write(tmp_path, data))
+    assert case.joint.stiffness == 600000.0 and isinstance(case.joint.stiffness, float)
+    assert isinstance(case.gravity, float) and case.sections[0].lift_slope.x[0] == 0.0
+
+
+def test_number_or_table_fields_say_both(tmp_path):
+    """A list where a number or a table belongs says which two forms are allowed."""
+    msg = _error(tmp_path, lambda d: d["sections"][0].update(mass_per_length=[10.0, 12.0]))
+    assert "sections.0.mass_per_length: Input should be a number or a table" in msg
+
+
+# --------------------------------------------------------------------------------------
+# broken tables: every problem names the table entry (none is dropped)
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("field", ["mass_per_length", "bending_stiffness"])
+@pytest.mark.parametrize(
+    ("table", "where", "words"),
+    [
+        ({"x": [0.0, 2.5], "value": [float("nan"), 1.0]}, "value.0", "finite number"),
+        ({"x": [0.0, 2.5], "value": [10.0, float("inf")]}, "value.1", "finite number"),
+        ({"x": [0.0, float("inf")], "value": [10.0, 10.0]}, "x.1", "finite number"),
+        ({"x": [], "value": []}, "x", "at least 2 items"),
+        ({"x": [0.0], "value": [10.0]}, "value", "at least 2 items"),
+        ({"x": [0.0, 2.5], "value": [[10.0], 10.0]}, "value.0", "valid number"),
+        ({"x": [0.0, 2.5], "value": ["10", 10.0]}, "value.0", "valid number (got '10')"),
+        ({"x": [0.0, 2.5]}, "value", "Field required"),
+        ({"x": [0.0, 2.5], "value": [10.0, 10.0], "v": 1}, "v", "unknown key"),
+    ],
+)
+def test_broken_distribution_tables(tmp_path, field, table, where, words):
+    """NaN, inf, empty, single-station, nested and string entries in a number-or-table
+    field are errors at the entry; no message is a header alone."""
+    msg = _error(tmp_path, lambda d: d["sections"][0].update({field: table}))
+    assert f"sections.0.{field}.{where}: " in msg and words in msg, msg
+    assert len(msg.splitlines()) >= 2
+
+
+def test_table_value_ratio(tmp_path):
+    """Mass and stiffness tables stay within a max/min ratio of 1e6."""
+    table = {"x": [0.0, 2.5], "value": [1.0, 2e6]}
+    msg = _error(tmp_path, lambda d: d["sections"][1].update(bending_stiffness=table))
+    assert "sections.1.bending_stiffness.value: the largest value is more than 1e+06" in msg
+
+
+# --------------------------------------------------------------------------------------
+# bounds: values that used to overflow the assembly or the kernel
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field"),
+    [
+        (("sections", 0, "bending_stiffness"), {"x": [0.0, 2.5], "value": [1e308] * 2}, "value.0"),
+        (
+            ("sections", 0, "bending_stiffness"),
+            {"x": [0.0, 2.5], "value": [5e-324, 1.0]},
+            "value.0",
+        ),
+        (("sections", 0, "length"), 1e-320, ""),
+        (("sections", 1, "mass_per_length"), 1e-300, ""),
+        (("aerodynamics", "density"), 1e308, ""),
+        (("solver", "sample_rate"), 5e-324, ""),
+        (("solver", "max_time"), 1e11, ""),
+        (("gravity",), 1e4, ""),
+        (("thrust", "force"), 1e10, ""),
+        (("thrust", "misalignment_frequency"), 1e7, ""),
+        (("joint", "stiffness"), 1e13, ""),
+        (("aerodynamics", "reference_area"), 1e-7, ""),
+        (("initial", "altitude"), 1e7, ""),
+        (("solver", "max_switches"), 10**20, ""),
+    ],
+)
+def test_bounds_keep_the_model_finite(path, value, field):
+    """Values the schema used to accept and the assembly or kernel could not handle are
+    named errors now."""
+    data = paper_case_dict()
+    node = data
+    for key in path[:-1]:
+        node = node[key]
+    node[path[-1]] = value
+    with pytest.raises(sf.CaseError) as info:
+        sf.case_from_dict(data)
+    dotted = ".".join(str(p) for p in path) + (f".{field}" if field else "")
+    assert f"  {dotted}: Input should be" in str(info.value)
+
+
+def test_scipy_needs_a_reachable_rtol():
+    """solve_ivp raises an rtol below 100 machine epsilons with a warning: an error here."""
+    data = paper_case_dict()
+    data["solver"].update(backend="scipy", method="RK45", rtol=2e-14)
+    with pytest.raises(sf.CaseError, match="solver.rtol: rtol below 2.22e-14"):
+        sf.case_from_dict(data)
+
+
+def test_non_finite_model_names_the_fields(monkeypatch):
+    """The finiteness check at the end of assemble names the section and its fields, and a
+    linear-algebra failure inside the modes becomes a CaseError naming the section."""
+    import numpy as np
+
+    from slenderflight import assembly
+
+    model = sf.assemble(sf.paper_case())
+    broken = model.arrays._replace(modal_stiff=model.arrays.modal_stiff * np.inf)
+    with pytest.raises(sf.CaseError) as info:
+        assembly.check_finite(model.case, broken)
+    assert "sections.0.bending_stiffness: section 1: modal_stiff is not finite" in str(info.value)
+    with pytest.raises(sf.CaseError, match="joint.stiffness: joint_stiffness"):
+        assembly.check_finite(model.case, model.arrays._replace(joint_stiffness=np.nan))
+    assembly.check_finite(model.case, model.arrays)  # the real model is finite
+
+    def fail(section):
+        raise np.linalg.LinAlgError("leading minor not positive definite")
+
+    monkeypatch.setattr(assembly, "section_modes", fail)
+    with pytest.raises(sf.CaseError, match="sections.0.bending_stiffness: section 1: its modes"):
+        sf.assemble(sf.paper_case())
+
+
+# --------------------------------------------------------------------------------------
+# error format: file and line
+# --------------------------------------------------------------------------------------
+
+
+def test_errors_give_file_and_line(tmp_path):
+    """Each problem line starts with file:line: of its key; the header names the file."""
+    text = sf.io.case_to_toml(sf.paper_case())
+    text = text.replace("stiffness = 600000.0", "stiffness = -1.0")
+    text = text.replace(
+        "length = 2.5\nmass_per_length = 30.0", "length = 2.5\nmass_per_length = []"
+    )
+    text = text.replace("[thrust]\n", "[thrust]\nforse = 3\n")
+    path = tmp_path / "paper_case.toml"
+    path.write_text(text)
+    lines = text.splitlines()
+
+    def line_of(start: str, after: int = 0) -> int:
+        return next(i for i, t in enumerate(lines, 1) if i > after and t.startswith(start))
+
+    with pytest.raises(sf.CaseError) as info:
+        sf.load_case(path)
+    head, *problems = str(info.value).splitlines()
+    assert head == f"invalid case file {path} (3 problems):"
+    second = line_of("[[sections]]", line_of("[[sections]]"))
+    assert problems == [
+        f"  {path}:{line_of('mass_per_length', second)}: sections.1.mass_per_length: "
+        "Input should be a number or a table {x = [...], value = [...]}",
+        f"  {path}:{line_of('stiffness')}: joint.stiffness: "
+        "Input should be greater than or equal to 1e-06 (got -1.0)",
+        f"  {path}:{line_of('forse')}: thrust.forse: unknown key (not part of the case schema) "
+        "(got 3)",
+    ]
+
+
+def test_table_entries_have_their_own_line(tmp_path):
+    """An entry of a multi-line array is reported on its own line."""
+    text = sf.io.case_to_toml(sf.paper_case()).replace("    2.245,", "    -2.245,", 1)
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    with pytest.raises(sf.CaseError) as info:
+        sf.load_case(path)
+    line = text.splitlines().index("    -2.245,") + 1
+    assert f"c.toml:{line}: sections.0.lift_slope.x.1: " in str(info.value)
+
+
+def test_key_lines_handle_dotted_quoted_and_inline_keys():
+    """The line finder follows dotted and quoted keys, inline tables and comments."""
+    from slenderflight.io import key_lines
+
+    text = (
+        "# a comment = [\n"
+        'name = "a # [not a comment"\n'
+        "[[sections]]\n"
+        "mass_per_length = { x = [0, 1], value = [1, 2] }\n"
+        '"lift_slope".x = [\n'
+        "  0.0, 1.0,\n"
+        "]\n"
+        "[[sections]]\n"
+        "length = 3\n"
+        "[joint]\n"
+        "stiffness = 1\n"
+    )
+    found = key_lines(text)
+    assert found[("name",)] == 2
+    assert found[("sections", "0", "mass_per_length")] == 4
+    assert found[("sections", "0", "lift_slope", "x")] == 5
+    assert found[("sections", "0", "lift_slope", "x", "1")] == 6
+    assert found[("sections", "1", "length")] == 9
+    assert found[("joint", "stiffness")] == 11
+
+
+# --------------------------------------------------------------------------------------
+# files: regular, UTF-8, bounded
+# --------------------------------------------------------------------------------------
+
+
+def _file_error(path) -> str:
+    with pytest.raises(sf.CaseError) as info:
+        sf.load_case(path)
+    return str(info.value)
+
+
+def test_not_utf8(tmp_path):
+    path = tmp_path / "latin1.toml"
+    path.write_bytes('name = "Öl"\n'.encode("latin-1"))
+    msg = _file_error(path)
+    assert str(path) in msg and "not UTF-8 text (byte 0xd6 at line 1" in msg
+
+
+def test_nested_too_deeply(tmp_path):
+    path = tmp_path / "deep.toml"
+    path.write_text("a = " + "[" * 5000 + "]" * 5000 + "\n")
+    assert "nested too deeply" in _file_error(path)
+
+
+def test_nul_in_path(tmp_path):
+    msg = _file_error(str(tmp_path / "a\0b.toml"))
+    assert "NUL character" in msg and "\\x00" in msg
+
+
+def test_too_large(tmp_path):
+    path = tmp_path / "big.toml"
+    path.write_text("#" * (sf.io.MAX_CASE_BYTES + 1))
+    assert "limited to 1 MiB" in _file_error(path)
+
+
+@pytest.mark.parametrize("kind", ["directory", "fifo", "device"])
+def test_not_a_regular_file(tmp_path, kind):
+    """A directory, a FIFO or /dev/zero is refused before anything is read (no hang)."""
+    import os
+
+    if kind == "directory":
+        path = tmp_path
+    elif kind == "fifo":
+        path = tmp_path / "pipe.toml"
+        os.mkfifo(path)
+    else:
+        path = "/dev/zero"
+        if not os.path.exists(path):
+            pytest.skip("no /dev/zero")
+    msg = _file_error(path)
+    assert f"cannot read case file {path}: not a regular file" in msg
+
+
+# --------------------------------------------------------------------------------------
+# with_changes
+# --------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("changes", "words"),
+    [
+        ({"joint.freeplay": 1.0}, "joint.freeplay: unknown field 'freeplay' in joint"),
+        ({"wind": 1.0}, "wind: unknown field 'wind'"),
+        ({"sections.2.length": 1.0}, "sections.2.length: index 2 out of range"),
+        ({"sections.first.length": 1.0}, "sections.first.length: sections is a list"),
+        ({"joint.stiffness.x": 1.0}, "joint.stiffness.x: joint.stiffness is a float"),
+        ({"initial.pitch_deg.x": 1.0}, "initial.pitch_deg.x: initial.pitch_deg is not set"),
+        ({"joint.stiffness": "1e6"}, "joint.stiffness: Input should be a valid number"),
+        ({"sections.0.n_modes": 9}, "sections.0.n_modes: Input should be less than or equal"),
+        ({"sections.0.lift_slope.value.1": "a"}, "sections.0.lift_slope.value.1: Input"),
+    ],
+)
+def test_with_changes_names_the_path(changes, words):
+    """Bad changes raise CaseError naming the dotted path, not KeyError/IndexError/..."""
+    with pytest.raises(sf.CaseError) as info:
+        sf.paper_case().with_changes(**changes)
+    assert words in str(info.value)
+    assert sf.io.CaseError is sf.CaseError
+
+
+def test_with_changes_still_changes():
+    case = sf.paper_case().with_changes(
+        **{"joint.stiffness": 1e6, "sections.1.lift_slope.value.3": 0.5, "name": "x"}
+    )
+    assert case.joint.stiffness == 1e6 and case.sections[1].lift_slope.value[3] == 0.5
