@@ -8,8 +8,17 @@ many, for a longer hunt: ``HYPOTHESIS_PROFILE=fuzz pytest tests/property``.
 from __future__ import annotations
 
 import os
+import tempfile
 
 from hypothesis import HealthCheck, settings
+from hypothesis.configuration import set_hypothesis_home_dir
+
+# Hypothesis's caches (no example database here) go outside the checkout
+set_hypothesis_home_dir(
+    os.path.join(
+        tempfile.gettempdir(), f"slenderflight-hypothesis-{getattr(os, 'getuid', lambda: 0)()}"
+    )
+)
 
 _COMMON = {
     "deadline": None,
