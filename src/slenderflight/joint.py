@@ -41,17 +41,18 @@ def joint_energy(delta, half_width, stiffness):
     return 0.5 * m * m / stiffness
 
 
-def region_of(delta: float, delta_rate: float, half_width: float) -> int:
+@njit(cache=True)
+def region_of(delta, delta_rate, half_width):
     """Contact region of a state; on a boundary the rate says which side it is entering.
 
     A linear spring (``half_width == 0``) is reported as region 0 throughout.
     """
     if half_width == 0.0:
         return SLACK
-    for level, region in ((half_width, UPPER), (-half_width, LOWER)):
-        if delta == level:
-            inward = -1.0 if region == UPPER else 1.0
-            return SLACK if delta_rate * inward > 0.0 else region
+    if delta == half_width:
+        return SLACK if delta_rate < 0.0 else UPPER
+    if delta == -half_width:
+        return SLACK if delta_rate > 0.0 else LOWER
     if delta > half_width:
         return UPPER
     if delta < -half_width:
@@ -74,18 +75,34 @@ def regions_of(delta: np.ndarray, delta_rate: np.ndarray, half_width: float) -> 
     return region
 
 
+@njit(cache=True)
+def watch_into(region, half_width, levels, directions, nexts):
+    """The region boundaries to watch from ``region``, written into ``levels`` (the
+    deflection at the boundary), ``directions`` (+1 when ``delta`` increases through it)
+    and ``nexts`` (the region entered); returns how many (0, 1 or 2)."""
+    if half_width == 0.0:
+        return 0
+    if region == SLACK:
+        levels[0], directions[0], nexts[0] = half_width, 1.0, UPPER
+        levels[1], directions[1], nexts[1] = -half_width, -1.0, LOWER
+        return 2
+    if region == UPPER:
+        levels[0], directions[0], nexts[0] = half_width, -1.0, SLACK
+    else:
+        levels[0], directions[0], nexts[0] = -half_width, 1.0, SLACK
+    return 1
+
+
 def boundaries(region: int, half_width: float) -> list[tuple[float, int, int]]:
-    """Region boundaries to watch: ``(delta_at_boundary, crossing_direction, next_region)``.
+    """Region boundaries to watch: ``(delta_at_boundary, crossing_direction, next_region)``
+    (the rule of :func:`watch_into`, as a list).
 
     ``crossing_direction`` is +1 when ``delta`` increases through the boundary.
     """
-    if half_width == 0.0:
-        return []
-    if region == SLACK:
-        return [(half_width, 1, UPPER), (-half_width, -1, LOWER)]
-    if region == UPPER:
-        return [(half_width, -1, SLACK)]
-    return [(-half_width, 1, SLACK)]
+    levels, directions = np.empty(2), np.empty(2)
+    nexts = np.empty(2, dtype=np.int64)
+    count = watch_into(region, half_width, levels, directions, nexts)
+    return [(float(levels[i]), int(directions[i]), int(nexts[i])) for i in range(count)]
 
 
 def region_name(region: int) -> str:

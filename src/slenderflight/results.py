@@ -35,7 +35,7 @@ class Status(enum.Enum):
     FAILED = "stopped: the integrator failed (non-finite or unresolvable state)"
     MAX_SWITCHES = "stopped: more joint contact switches than solver.max_switches"
     WALL_TIME = "stopped: the flight used up solver.max_wall_time"
-    INTERRUPTED = "stopped: interrupted (Ctrl-C)"
+    INTERRUPTED = "stopped: interrupted (Ctrl-C or a cancel request)"
 
     @property
     def ok(self) -> bool:

@@ -23,17 +23,22 @@ import threading
 import time as _time
 import warnings
 from collections.abc import Callable
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
+from dataclasses import dataclass
+from dataclasses import field as _field
 from functools import partial
 
 import numpy as np
 
 from slenderflight.assembly import Model
-from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, compiled, reference
+from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, reference
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
 from slenderflight.joint import boundaries, region_name, region_of, regions_of
 from slenderflight.results import Event, Status, Trajectory
+
+#: steps of a segment kernel between two pauses
+_MAX_STEPS = 20_000
 
 
 def initial_state(model: Model) -> np.ndarray:
@@ -93,6 +98,7 @@ def simulate(
     y0: np.ndarray | None = None,
     progress: Callable[[float], None] | None = None,
     rhs_function: Callable | None = None,
+    cancel: Callable[[], bool] | None = None,
 ) -> Trajectory:
     """Fly ``model`` from its initial state until ground impact or ``max_time``.
 
@@ -106,8 +112,10 @@ def simulate(
 
     The flight stops with a status and keeps what it computed when it runs past
     ``max_wall_time`` seconds (:attr:`Status.WALL_TIME`, checked every few thousand steps)
-    or is interrupted with Ctrl-C (:attr:`Status.INTERRUPTED`; with the compiled back-end
-    in the main thread the first Ctrl-C stops at the next pause, a second one at once).
+    or is interrupted (:attr:`Status.INTERRUPTED`): by Ctrl-C (with the compiled back-end
+    in the main thread the first Ctrl-C stops at the next pause, a second one at once) or
+    when ``cancel()``, polled at the same pauses, returns True (then simulate leaves
+    SIGINT alone: the caller owns it, as :func:`slenderflight.batch.simulate_many` does).
     A :class:`SlowFlightWarning` is issued before a flight whose estimated cost is large.
     """
     # keyword options are checked against the [solver] schema's ranges
@@ -132,144 +140,51 @@ def simulate(
             opts.max_tip_deflection_ratio,
         ]
     )
-    if backend == "compiled":
-        if rhs_function is not None:
-            raise ValueError("rhs_function needs backend='scipy'")
-        run = partial(compiled.run_segment, method=method)
-    else:
-        extra = {} if rhs_function is None else {"rhs_function": rhs_function}
-        run = partial(reference.run_segment, method=method, progress=progress, **extra)
+    if backend == "compiled" and rhs_function is not None:
+        raise ValueError("rhs_function needs backend='scipy'")
     warn_if_slow(model, opts)
     p = model.arrays
-    half_width = p.joint_half_width
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
-    nd = model.layout.n_dof
     grid = sample_grid(t_max, rate)
-    # every grid sample of the flight, written in place by the segments (row k at grid[k])
+    # every grid sample of the flight, written in place (row k holds the state at grid[k])
     rows = np.empty((grid.size, y.size))
     rows[0] = y
-    k_done = 1  # grid rows written so far
-    burn = model.burn_time
-
-    t = 0.0
-    region = _region(y, nd, p)
-    thrust_on = 1.0 if burn > 0.0 else 0.0
-    times, states = [], []  # apogees, events and end states: off the grid
-    events: list[Event] = []
-    n_rhs = 0
-    n_switches = 0
-    first_step = None
-    status, message = Status.MAX_TIME, Status.MAX_TIME.value
-    start = _time.perf_counter()
-    deadline = math.inf if opts.max_wall_time is None else start + opts.max_wall_time
-
-    def stop_here(stop: Status, detail: str) -> tuple[Status, str]:
-        times.append(np.array([t]))
-        states.append(y[None, :])
-        return stop, f"{stop.value} at t = {t:.6g} s{detail}"
-
+    run = _Run(
+        model=model,
+        opts=opts,
+        limits=limits,
+        grid=grid,
+        rows=rows,
+        t=0.0,
+        y=y,
+        region=_region(y, model.layout.n_dof, p),
+        thrust_on=1.0 if model.burn_time > 0.0 else 0.0,
+        start=_time.perf_counter(),
+        progress=progress,
+    )
     if validity_margin(y, p, limits) <= 0.0:
         what = limit_name(y, model, limits)
-        events.append(Event(0.0, "limit", what))
-        status = Status.LIMIT
-        message = f"{status.value}: {what} already in the initial state (see [solver] max_*)"
-    with _interrupts(enabled=backend == "compiled") as interrupted:
-        while status is not Status.LIMIT:
-            if interrupted():
-                status, message = stop_here(Status.INTERRUPTED, "; the flight so far is kept")
-                break
-            if n_rhs and _time.perf_counter() > deadline:  # after at least one segment
-                status, message = stop_here(
-                    Status.WALL_TIME, f" after {opts.max_wall_time:g} s of wall time"
-                )
-                break
-            t_bound = burn if (thrust_on and burn < t_max) else t_max
-            watch = boundaries(region, half_width)
-            try:
-                seg = run(
-                    model,
-                    t,
-                    y,
-                    t_bound,
-                    thrust_on,
-                    rtol=rtol,
-                    atol=atol,
-                    first_step=first_step,
-                    samples=grid,
-                    limits=limits,
-                    watch=watch,
-                    out=rows,
-                )
-            except KeyboardInterrupt:  # the SciPy back-end: the segment is lost whole
-                status, message = stop_here(Status.INTERRUPTED, "; the flight so far is kept")
-                break
-            k_done = seg.k_end
-            n_rhs += seg.n_rhs
-            times.append(seg.apogee_t)
-            states.append(seg.apogee_y)
-            events += [Event(float(ta), "apogee") for ta in seg.apogee_t]
-            if progress is not None:
-                progress(seg.t_end)
-            if seg.failed:
-                times.append(np.array([seg.t_end]))
-                states.append(seg.y_end[None, :])
-                status = Status.FAILED
-                message = f"{status.value} at t = {seg.t_end:.6g} s: {seg.failed}"
-                break
-            t, y = seg.t_end, seg.y_end
-            if seg.paused:
-                first_step = seg.last_step
-                continue
-            if seg.event >= 0:
-                times.append(np.array([t]))
-                states.append(y[None, :])
-            if seg.event == GROUND:
-                events.append(Event(t, "impact"))
-                status, message = Status.IMPACT, Status.IMPACT.value
-                break
-            if seg.event == VALIDITY:
-                what = limit_name(y, model, limits)
-                events.append(Event(t, "limit", what))
-                status = Status.LIMIT
-                message = f"{status.value}: {what} at t = {t:.6g} s (see [solver] max_*)"
-                break
-            if seg.event >= FIRST_BOUNDARY:
-                new_region = watch[seg.event - FIRST_BOUNDARY][2]
-                events.append(
-                    Event(
-                        t,
-                        "contact",
-                        f"{region_name(region)} -> {region_name(new_region)}",
-                        new_region,
-                    )
-                )
-                region = new_region
-                # restart with a short first step so that a brief excursion into the new
-                # region is resolved by the step sequence rather than stepped over
-                first_step = _restart_step(t_bound - t)
-                n_switches += 1
-                if n_switches > opts.max_switches:
-                    status, message = Status.MAX_SWITCHES, Status.MAX_SWITCHES.value
-                    break
-                continue
-            # reached t_bound
-            if thrust_on and t_bound == burn and burn < t_max:
-                thrust_on = 0.0
-                events.append(Event(t, "burnout"))
-                times.append(np.array([t]))
-                states.append(y[None, :])
-                region = _region(y, nd, p)
-                first_step = _restart_step(t_max - t)
-                continue
-            times.append(np.array([t]))  # the end state, also when max_time is off the grid
-            states.append(y[None, :])
-            status, message = Status.MAX_TIME, Status.MAX_TIME.value
-            break
+        run.events.append(Event(0.0, "limit", what))
+        run.status = Status.LIMIT
+        run.message = (
+            f"{Status.LIMIT.value}: {what} already in the initial state (see [solver] max_*)"
+        )
+    else:
+        flag = interrupt_flag() if cancel is None and backend == "compiled" else nullcontext()
+        with flag as interrupted:
+            interrupted = cancel or interrupted or _never
+            if backend == "compiled":
+                _fly_compiled(run, interrupted)
+            else:
+                extra = {} if rhs_function is None else {"rhs_function": rhs_function}
+                segment = partial(reference.run_segment, method=method, progress=progress, **extra)
+                _fly_segments(run, segment, interrupted)
 
     # the grid rows written, then the off-grid rows; a part of the buffer is copied once
-    t_all = np.concatenate([grid[:k_done], *times])
-    y_all = np.concatenate([rows[:k_done], *states])
-    del rows
+    nd = model.layout.n_dof
+    t_all = np.concatenate([grid[: run.k_done], *run.times])
+    y_all = np.concatenate([rows[: run.k_done], *run.states])
+    del rows, run.rows
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
     regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_half_width)
@@ -278,13 +193,247 @@ def simulate(
         t=t_all,
         y=y_all,
         region=regions,
-        events=tuple(sorted(events, key=lambda e: e.t)),
-        status=status,
-        message=message,
-        n_rhs=n_rhs,
-        wall_time=_time.perf_counter() - start,
+        events=tuple(sorted(run.events, key=lambda e: e.t)),
+        status=run.status,
+        message=run.message,
+        n_rhs=run.n_rhs,
+        wall_time=_time.perf_counter() - run.start,
         solver={"backend": backend, "method": method, "rtol": rtol, "atol": atol},
     )
+
+
+@dataclass
+class _Run:
+    """A flight in progress: its state between segments and what it has recorded."""
+
+    model: Model
+    opts: object
+    limits: np.ndarray
+    grid: np.ndarray
+    rows: np.ndarray
+    t: float
+    y: np.ndarray
+    region: int
+    thrust_on: float
+    start: float
+    progress: Callable[[float], None] | None = None
+    n_switches: int = 0
+    first_step: float = 0.0
+    k_done: int = 1  # grid rows written
+    n_rhs: int = 0
+    times: list = _field(default_factory=list)  # off-grid rows: apogees, events, end states
+    states: list = _field(default_factory=list)
+    events: list = _field(default_factory=list)
+    status: Status | None = None
+    message: str = ""
+
+    def keep(self, t: float, y: np.ndarray) -> None:
+        """An off-grid row (an event's or the last state)."""
+        self.times.append(np.array([t]))
+        self.states.append(np.asarray(y)[None, :])
+
+    def stop(self, status: Status, message: str) -> None:
+        self.status, self.message = status, message
+
+    def budget_spent(self, interrupted: Callable[[], bool]) -> bool:
+        """Stop (keeping the last state) on Ctrl-C or past ``max_wall_time``."""
+        if interrupted():
+            self.keep(self.t, self.y)
+            self.stop(
+                Status.INTERRUPTED,
+                f"{Status.INTERRUPTED.value} at t = {self.t:.6g} s; the flight so far is kept",
+            )
+            return True
+        limit = self.opts.max_wall_time
+        if limit is not None and self.n_rhs and _time.perf_counter() - self.start > limit:
+            self.keep(self.t, self.y)
+            self.stop(
+                Status.WALL_TIME,
+                f"{Status.WALL_TIME.value} at t = {self.t:.6g} s after {limit:g} s of wall time",
+            )
+            return True
+        return False
+
+    def stopped_at_limit(self) -> None:
+        what = limit_name(self.y, self.model, self.limits)
+        self.events.append(Event(self.t, "limit", what))
+        self.stop(
+            Status.LIMIT,
+            f"{Status.LIMIT.value}: {what} at t = {self.t:.6g} s (see [solver] max_*)",
+        )
+
+    def failed(self, why: str) -> None:
+        self.stop(Status.FAILED, f"{Status.FAILED.value} at t = {self.t:.6g} s: {why}")
+
+
+_FAILED_STEP = "step size fell below round-off (stiff or non-finite state)"
+#: right-hand-side evaluations between two looks from Python (progress, Ctrl-C, budget)
+_EVALUATIONS_PER_CALL = 240_000
+_FLIGHT_END = {
+    flight.IMPACT: Status.IMPACT,
+    flight.MAX_TIME: Status.MAX_TIME,
+    flight.MAX_SWITCHES: Status.MAX_SWITCHES,
+}
+
+
+def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
+    """The flight in :func:`slenderflight.integrate.flight.fly`, entered again only at its
+    pauses (progress, Ctrl-C, the wall-time budget) and to grow the event arrays."""
+    model, opts = run.model, run.opts
+    p = model.arrays
+    n = run.y.size
+    capacity = 256
+    ev_t, ev_kind = np.empty(capacity), np.empty(capacity, np.int64)
+    ev_region, ev_y = np.empty(capacity, np.int64), np.empty((capacity, n))
+    method = flight.RADAU if opts.method == "Radau" else flight.DOP853
+    region_before = run.region  # the region the next recorded contact leaves
+    n_seen = 0
+    while not run.budget_spent(interrupted):
+        code, t, y, thrust_on, region, n_switches, first_step, k_done, n_ev, n_rhs = flight.fly(
+            method,
+            p,
+            run.t,
+            run.y,
+            run.thrust_on,
+            run.region,
+            run.n_switches,
+            run.first_step,
+            opts.max_time,
+            model.burn_time,
+            opts.rtol,
+            opts.atol,
+            run.grid,
+            run.k_done,
+            run.rows,
+            run.limits,
+            opts.max_switches,
+            ev_t,
+            ev_kind,
+            ev_region,
+            ev_y,
+            n_seen,
+            _MAX_STEPS,
+            _EVALUATIONS_PER_CALL,
+        )
+        run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region)
+        run.n_switches, run.first_step, run.k_done = int(n_switches), float(first_step), int(k_done)
+        run.n_rhs += int(n_rhs)
+        for i in range(n_seen, n_ev):
+            kind, te, ye = int(ev_kind[i]), float(ev_t[i]), ev_y[i].copy()
+            run.keep(te, ye)
+            if kind == flight.EV_APOGEE:
+                run.events.append(Event(te, "apogee"))
+            elif kind == flight.EV_CONTACT:
+                entered = int(ev_region[i])
+                detail = f"{region_name(region_before)} -> {region_name(entered)}"
+                run.events.append(Event(te, "contact", detail, entered))
+                region_before = entered
+            elif kind == flight.EV_BURNOUT:
+                run.events.append(Event(te, "burnout"))
+                region_before = int(ev_region[i])
+            elif kind == flight.EV_IMPACT:
+                run.events.append(Event(te, "impact"))
+        n_seen = n_ev
+        if run.progress is not None:
+            run.progress(run.t)
+        if code in _FLIGHT_END:
+            status = _FLIGHT_END[code]
+            run.stop(status, status.value)
+            return
+        if code == flight.LIMIT:
+            run.stopped_at_limit()
+            return
+        if code == flight.FAILED:
+            run.failed(_FAILED_STEP)
+            return
+        if code == flight.EVENTS_FULL:  # room for more events; the flight goes on
+            capacity *= 4
+            ev_t, ev_kind = _grown(ev_t, capacity), _grown(ev_kind, capacity)
+            ev_region, ev_y = _grown(ev_region, capacity), _grown(ev_y, capacity)
+
+
+def _grown(a: np.ndarray, capacity: int) -> np.ndarray:
+    out = np.empty((capacity, *a.shape[1:]), dtype=a.dtype)
+    out[: a.shape[0]] = a
+    return out
+
+
+def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool]) -> None:
+    """The flight as a Python loop over segments of ``segment`` (the SciPy back-end: the
+    independent reference of the compiled flight, with the same restarts and records)."""
+    model, opts = run.model, run.opts
+    burn, t_max = model.burn_time, opts.max_time
+    while not run.budget_spent(interrupted):
+        t_bound = burn if (run.thrust_on and burn < t_max) else t_max
+        watch = boundaries(run.region, model.arrays.joint_half_width)
+        try:
+            seg = segment(
+                model,
+                run.t,
+                run.y,
+                t_bound,
+                run.thrust_on,
+                rtol=opts.rtol,
+                atol=opts.atol,
+                first_step=run.first_step or None,
+                samples=run.grid,
+                limits=run.limits,
+                watch=watch,
+                out=run.rows,
+            )
+        except KeyboardInterrupt:  # the segment is lost whole
+            run.keep(run.t, run.y)
+            run.stop(
+                Status.INTERRUPTED,
+                f"{Status.INTERRUPTED.value} at t = {run.t:.6g} s; the flight so far is kept",
+            )
+            return
+        run.k_done = seg.k_end
+        run.n_rhs += seg.n_rhs
+        run.times.append(seg.apogee_t)
+        run.states.append(seg.apogee_y)
+        run.events += [Event(float(ta), "apogee") for ta in seg.apogee_t]
+        if run.progress is not None:
+            run.progress(seg.t_end)
+        run.t, run.y = seg.t_end, seg.y_end
+        if seg.failed:
+            run.keep(run.t, run.y)
+            run.failed(seg.failed)
+            return
+        if seg.paused:
+            run.first_step = seg.last_step
+            continue
+        if seg.event >= 0:
+            run.keep(run.t, run.y)
+        if seg.event == GROUND:
+            run.events.append(Event(run.t, "impact"))
+            run.stop(Status.IMPACT, Status.IMPACT.value)
+            return
+        if seg.event == VALIDITY:
+            run.stopped_at_limit()
+            return
+        if seg.event >= FIRST_BOUNDARY:
+            new_region = watch[seg.event - FIRST_BOUNDARY][2]
+            detail = f"{region_name(run.region)} -> {region_name(new_region)}"
+            run.events.append(Event(run.t, "contact", detail, new_region))
+            run.region = new_region
+            run.first_step = flight.restart_step(t_bound - run.t)
+            run.n_switches += 1
+            if run.n_switches > opts.max_switches:
+                run.stop(Status.MAX_SWITCHES, Status.MAX_SWITCHES.value)
+                return
+            continue
+        # reached t_bound
+        if run.thrust_on and t_bound == burn and burn < t_max:
+            run.thrust_on = 0.0
+            run.events.append(Event(run.t, "burnout"))
+            run.keep(run.t, run.y)
+            run.region = _region(run.y, model.layout.n_dof, model.arrays)
+            run.first_step = flight.restart_step(t_max - run.t)
+            continue
+        run.keep(run.t, run.y)  # the end state, also when max_time is off the grid
+        run.stop(Status.MAX_TIME, Status.MAX_TIME.value)
+        return
 
 
 def sample_grid(t_max: float, rate: float) -> np.ndarray:
@@ -379,16 +528,20 @@ def warn_if_slow(model: Model, opts) -> None:
     )
 
 
+def _never() -> bool:
+    return False
+
+
 @contextmanager
-def _interrupts(enabled: bool):
+def interrupt_flag():
     """Within the block, the first SIGINT sets a flag (read by calling the yielded function)
-    instead of raising, so that a compiled flight stops at its next pause with what it has;
-    a second SIGINT raises KeyboardInterrupt. Only in the main thread and only over Python's
-    default handler; otherwise the block runs unchanged."""
+    instead of raising, so that compiled flights stop at their next pause with what they
+    have; a second SIGINT raises KeyboardInterrupt. Only in the main thread and only over
+    Python's default handler; otherwise the flag stays False and SIGINT is left alone."""
     flag = []
     installed = False
     previous = None
-    if enabled and threading.current_thread() is threading.main_thread():
+    if threading.current_thread() is threading.main_thread():
         previous = signal.getsignal(signal.SIGINT)
         if previous is signal.default_int_handler:
 
@@ -413,8 +566,3 @@ def _deflection_and_rate(y: np.ndarray, nd: int, p):
 
 def _region(y: np.ndarray, nd: int, p) -> int:
     return region_of(*_deflection_and_rate(y, nd, p), p.joint_half_width)
-
-
-def _restart_step(span: float) -> float | None:
-    """First step after a restart: short, but never longer than the remaining span."""
-    return min(1e-5, 0.5 * span) if span > 0 else None

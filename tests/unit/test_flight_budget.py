@@ -36,13 +36,14 @@ def _chattering(n_modes: int = 0):
 
 
 def test_wall_time_budget_stops_with_status_and_keeps_the_samples():
-    """A budget far below the flight's cost stops it after its first segment: status
-    WALL_TIME, the message names the budget, and every sample kept equals the unbounded
-    flight's at the same time (the budget changes nothing before it stops)."""
+    """A budget far below the flight's cost stops it at the compiled flight's first pause
+    (the whole 58 s coast to impact, 1 574 contacts and 0.41 M evaluations, takes several
+    calls): status WALL_TIME, the message names the budget, and every sample kept equals
+    the unbounded flight's at the same time (the budget changes nothing before it stops)."""
     model = _chattering()
-    full = sf.simulate(model, max_time=1.0)
-    cut = sf.simulate(model, max_time=1.0, max_wall_time=1e-9)
-    assert full.status is sf.Status.MAX_TIME
+    full = sf.simulate(model, max_time=100.0)
+    cut = sf.simulate(model, max_time=100.0, max_wall_time=1e-9)
+    assert full.status is sf.Status.IMPACT
     assert cut.status is sf.Status.WALL_TIME
     assert "max_wall_time" in cut.message and "1e-09 s of wall time" in cut.message
     assert not cut.status.ok
@@ -65,7 +66,7 @@ def test_ctrl_c_stops_a_compiled_flight_and_keeps_what_it_computed(method):
     with INTERRUPTED; the samples kept are the uninterrupted flight's; the default SIGINT
     handler is back afterwards."""
     model = _chattering()
-    full = sf.simulate(model, max_time=1.0, method=method)
+    full = sf.simulate(model, max_time=100.0, method=method)
     calls = []
 
     def progress(t):
@@ -73,7 +74,7 @@ def test_ctrl_c_stops_a_compiled_flight_and_keeps_what_it_computed(method):
         if len(calls) == 1:
             signal.raise_signal(signal.SIGINT)
 
-    cut = sf.simulate(model, max_time=1.0, method=method, progress=progress)
+    cut = sf.simulate(model, max_time=100.0, method=method, progress=progress)
     assert cut.status is sf.Status.INTERRUPTED, cut.message
     assert "kept" in cut.message
     assert cut.t[-1] <= calls[0] + 1e-12 < full.t[-1]
