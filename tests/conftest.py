@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,6 +13,7 @@ import scipy.linalg as sla
 import slenderflight as sf
 from slenderflight.dynamics import mass_matrix_and_forces
 from slenderflight.paper_case import paper_case_dict
+from slenderflight.simulation import initial_state
 
 
 def case_dict(n_modes: int = 2, **changes) -> dict:
@@ -35,6 +38,66 @@ def states_on_grid(traj: sf.Trajectory, grid: np.ndarray) -> np.ndarray:
     return traj.y[np.isin(np.round(traj.t, 9), np.round(grid, 9))]
 
 
+def contact_times(traj: sf.Trajectory) -> np.ndarray:
+    """The times of the located joint contact switches."""
+    return np.array([e.t for e in traj.events if e.kind == "contact"])
+
+
+# The joint-angle error that one contact may add to an integration at ``rtol``, in units of
+# rtol * Theta (Theta = 0.785 rad, the pitch angles the tolerance is relative to), for the
+# comparisons of whole bouncing flights (tests/verification/test_backends.py, test_radau.py):
+# the worst seen is 1.74 (compiled against SciPy DOP853 at rtol 1e-12, with numpy 2.0.0 /
+# scipy 1.13.0 / numba 0.60.0; 0.07 with the newest versions); 20 leaves a margin of 11.
+CONTACT_ERROR = 20.0
+ANGLE_SCALE = 0.785
+
+
+@dataclass(frozen=True)
+class ErrorGrowth:
+    """How a flight amplifies a joint-angle error, measured (see :func:`error_growth`).
+
+    ``state`` (per grid row) is the largest relative state change (per component, over its
+    range) and ``time`` (per switch) the change of the switch time [s], each per radian of
+    initial joint angle and made non-decreasing in time; ``k_grid`` is the number of switches
+    before each grid time.
+    """
+
+    state: np.ndarray
+    time: np.ndarray
+    k_grid: np.ndarray
+
+    def state_bound(self, rtol: float) -> np.ndarray:
+        """Bound on the relative state difference at each grid time between two integrations
+        at ``rtol`` (or tighter): every contact so far adds at most ``CONTACT_ERROR * rtol *
+        ANGLE_SCALE`` to the joint angle, and the flight amplifies it by at most ``state``."""
+        return np.maximum(self.k_grid, 1) * CONTACT_ERROR * rtol * ANGLE_SCALE * self.state
+
+    def time_bound(self, rtol: float) -> np.ndarray:
+        """The same for the k-th switch time [s]."""
+        k = np.arange(1, self.time.size + 1)
+        return k * CONTACT_ERROR * rtol * ANGLE_SCALE * self.time
+
+
+def error_growth(model: sf.Model, grid: np.ndarray, max_time: float) -> ErrorGrowth:
+    """Fly ``model`` twice at rtol 1e-13, the second time with the initial joint angle 1e-9 rad
+    larger, and measure the amplification. At rtol 1e-13 the two runs' own integration errors
+    are about 3 % of the 1e-9 response; 1e-9 keeps the response linear (the switch count is
+    the same)."""
+    delta = 1e-9
+    kw = {"rtol": 1e-13, "atol": 1e-15, "max_time": max_time}
+    y0 = initial_state(model)
+    a = sf.simulate(model, y0=y0, **kw)
+    y0[3] += delta
+    b = sf.simulate(model, y0=y0, **kw)
+    ya, yb = states_on_grid(a, grid), states_on_grid(b, grid)
+    scale = np.abs(ya).max(axis=0) + 1e-6
+    ta, tb = contact_times(a), contact_times(b)
+    assert ta.size == tb.size
+    state = np.maximum.accumulate((np.abs(yb - ya) / scale).max(axis=1) / delta)
+    time = np.maximum.accumulate(np.abs(tb - ta) / delta)
+    return ErrorGrowth(state, time, np.searchsorted(ta, grid, side="right"))
+
+
 def structural_frequencies(model: sf.Model) -> np.ndarray:
     """Free-free natural frequencies [rad/s] of the structure at rest (linearised).
 
@@ -53,6 +116,27 @@ def structural_frequencies(model: sf.Model) -> np.ndarray:
         stiff[:, i] = -(fp - fm) / (2 * h)
     w2 = sla.eigh(0.5 * (stiff + stiff.T), mass, eigvals_only=True)
     return np.sqrt(np.clip(w2, 0.0, None))
+
+
+# Numerically sensitive tests: also run against the oldest allowed versions by .ci/run
+# (``pytest -m numerics`` in a venv installed with .ci/constraints-oldest.txt).
+NUMERICS_PATHS = ("verification", "reproduce", "unit/test_edge_cases.py", "unit/test_sweep.py")
+
+
+def pytest_configure(config):
+    # matplotlib up to 3.10.0 at least calls pyparsing's camelCase names and arguments, which
+    # pyparsing >= 3.3 deprecates (warned from matplotlib or from pyparsing itself): a
+    # dependency's warning about a dependency, not about this package
+    config.addinivalue_line("filterwarnings", "ignore::DeprecationWarning:matplotlib.*")
+    config.addinivalue_line("filterwarnings", "ignore::DeprecationWarning:pyparsing.*")
+
+
+def pytest_collection_modifyitems(config, items):
+    tests = Path(__file__).parent
+    for item in items:
+        rel = Path(item.fspath).relative_to(tests).as_posix()
+        if any(rel == p or rel.startswith(p + "/") for p in NUMERICS_PATHS):
+            item.add_marker(pytest.mark.numerics)
 
 
 @pytest.fixture(scope="session")

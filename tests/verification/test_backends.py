@@ -14,7 +14,7 @@ import scipy.integrate._ivp.dop853_coefficients as scipy_tables
 import slenderflight as sf
 from slenderflight.integrate import dop853_tables as ours
 
-from conftest import make_model, states_on_grid
+from conftest import contact_times, error_growth, make_model, states_on_grid
 
 
 def test_tables_are_dop853():
@@ -30,28 +30,45 @@ def test_tables_are_dop853():
 
 @pytest.mark.parametrize("n_modes", [0, 1])
 def test_compiled_matches_scipy(n_modes):
-    """Freeplay, aerodynamics, thrust and burn-out: same samples, switches and end state."""
+    """Freeplay, aerodynamics, thrust and burn-out: same samples, switches and end state, to
+    what rtol 1e-12 asks for on this flight.
+
+    The flight switches 50 (rigid) or 228 (one mode) times in 0.8 s, and every impact
+    amplifies an error: an initial joint-angle change grows 3e4 (rigid) or 3.7e5 times
+    (relative state per radian) by 0.8 s, measured by :func:`conftest.error_growth`. Each
+    contact leaves a joint-angle error of order rtol * Theta, so after k contacts the two
+    integrations may differ by k * c * rtol * Theta * (amplification); c = 20
+    (``conftest.CONTACT_ERROR``), where the worst seen is 1.74 (numpy 2.0.0 / scipy 1.13.0
+    / numba 0.60.0, switch times of the one-mode flight; 0.07 with the newest versions).
+    Observed differences: switch times 3.5e-9 / 9.1e-9 s and states 5.7e-7 / 8.1e-6 (rigid /
+    one mode) with the oldest versions, 5e-11 / 1.8e-11 s and 7.9e-9 / 1.3e-8 with the
+    newest; the old fixed bounds (1e-8 s, 1e-6) held only on the newest. None of the crossings
+    is grazing (|joint rate| > 0.8 rad/s), so the switch counts agree.
+    """
     model = make_model(
         n_modes,
         joint={"freeplay_total_deg": 1.0},
         thrust={"burn_time": 0.4},
         initial={"speed": 400.0, "launch_angle_deg": 45.0, "joint_angle_deg": -0.8},
     )
-    # this flight switches ~100-230 times in 0.8 s and each kink amplifies the global error
-    # (about 1e4 x rtol), so the two are compared at a tight tolerance
     kw = {"rtol": 1e-12, "atol": 1e-14, "max_time": 0.8}
     a = sf.simulate(model, backend="compiled", **kw)
     b = sf.simulate(model, backend="scipy", **kw)
     assert a.n_switches == b.n_switches >= 2
-    ta = np.array([e.t for e in a.events if e.kind == "contact"])
-    tb = np.array([e.t for e in b.events if e.kind == "contact"])
-    np.testing.assert_allclose(ta, tb, atol=1e-8)
     grid = np.round(np.arange(0.0, 0.8 + 1e-9, 0.01), 9)
+    growth = error_growth(model, grid, 0.8)
+    ta, tb = contact_times(a), contact_times(b)
+    assert np.all(np.abs(ta - tb) < growth.time_bound(kw["rtol"])), np.abs(ta - tb).max()
     ya = states_on_grid(a, grid)
     yb = states_on_grid(b, grid)
     assert ya.shape == yb.shape == (grid.size, model.layout.n_state)
     scale = np.abs(yb).max(axis=0) + 1e-6
-    assert (np.abs(ya - yb) / scale).max() < 1e-6
+    diff = (np.abs(ya - yb) / scale).max(axis=1)
+    assert np.all(diff < growth.state_bound(kw["rtol"])), diff.max()
+    # the bound is still sharp where it matters: a switch 1e-5 s off, or a state 1e-5 off
+    # in the first 0.1 s, fails it
+    assert growth.time_bound(kw["rtol"]).max() < 1e-5
+    assert growth.state_bound(kw["rtol"])[grid <= 0.1].max() < 1e-5
     assert any(e.kind == "burnout" for e in a.events)
 
 

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
+from scipy.integrate import solve_ivp, trapezoid
 
 import slenderflight as sf
 from slenderflight.dynamics import mechanical_energy
@@ -90,9 +90,9 @@ def _rigid_body_reference(case: sf.Case, t_end: float) -> np.ndarray:
     xi = [np.linspace(-aft.length, 0.0, 4001), np.linspace(0.0, fwd.length, 4001)]
     dm = [aft.mass_at(-xi[0]), fwd.mass_at(xi[1])]
     lift = [aft.lift_slope.evaluate(-xi[0]), fwd.lift_slope.evaluate(xi[1])]
-    mass = sum(np.trapezoid(m, x) for m, x in zip(dm, xi, strict=True))
-    xcg = sum(np.trapezoid(m * x, x) for m, x in zip(dm, xi, strict=True)) / mass
-    icg = sum(np.trapezoid(m * (x - xcg) ** 2, x) for m, x in zip(dm, xi, strict=True))
+    mass = sum(trapezoid(m, x) for m, x in zip(dm, xi, strict=True))
+    xcg = sum(trapezoid(m * x, x) for m, x in zip(dm, xi, strict=True)) / mass
+    icg = sum(trapezoid(m * (x - xcg) ** 2, x) for m, x in zip(dm, xi, strict=True))
     rho, area, g = case.aerodynamics.density, case.aerodynamics.reference_area, case.gravity
     force, burn = case.thrust.force, case.thrust.burn_time
 
@@ -105,8 +105,8 @@ def _rigid_body_reference(case: sf.Case, t_end: float) -> np.ndarray:
         normal = moment = 0.0
         for x, lx in zip(xi, lift, strict=True):
             f = 0.5 * rho * area * lx * (-u * (vn + x * w))
-            normal += np.trapezoid(f, x)
-            moment += np.trapezoid(f * (x - xcg), x)
+            normal += trapezoid(f, x)
+            moment += trapezoid(f * (x - xcg), x)
         acc = normal * n / mass + np.array([0.0, -g])
         if t < burn:
             acc += force * e / mass
@@ -128,7 +128,13 @@ def _rigid_body_reference(case: sf.Case, t_end: float) -> np.ndarray:
 def test_rigid_limit_is_one_rigid_body():
     """Zero modes and a stiff joint: the two-body model flies as the 3-DOF rigid body
     (aerodynamics, thrust and gravity on, initial angle of attack 2 deg). The difference is
-    the joint's compliance, so it must fall like 1/K: K = 1e7 -> 1e8 N m/rad."""
+    the joint's compliance, so it must fall like 1/K: K = 1e7 -> 1e8 N m/rad.
+
+    Observed: 5.93e-5 and 6.18e-6 (ratio 9.6, the 1/K law's 10); the same to 3 digits with
+    the newest and the oldest allowed versions. These are model differences, not round-off:
+    the integration at rtol 1e-11 and the 4001-point quadrature of the reference contribute
+    below 1e-9, so the 1e-5 bound (the compliance at 1e8 N m/rad, with 1.6x) cannot be
+    crossed by a different machine, and the 1/K check has a margin of 2."""
     t_end = 2.0
     errors = []
     for stiffness in (1e7, 1e8):

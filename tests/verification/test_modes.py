@@ -31,9 +31,11 @@ def _closed_form_omega(beta_l: float) -> float:
 
 
 def test_characteristic_roots():
-    """beta L of 1 + cos cosh = 0 to 7 digits (Blevins Table 8-1)."""
+    """beta L of 1 + cos cosh = 0 to Blevins' 9 digits (Table 8-1): his values are rounded
+    to 8 decimals (<= 5e-9), the roots are solved to round-off (~2e-15), so atol 1e-8.
+    (The earlier check against 6 decimals with atol 1e-6 saw 4.4e-7, the rounding.)"""
     np.testing.assert_allclose(
-        cantilever_beta_l(4), [1.875104, 4.694091, 7.854757, 10.995541], atol=1e-6
+        cantilever_beta_l(4), [1.87510407, 4.69409113, 7.85475744, 10.99554073], atol=1e-8
     )
 
 
@@ -65,7 +67,13 @@ def test_uniform_mode_satisfies_beam_equation():
 
 @pytest.mark.parametrize("tabulated", [False, True])
 def test_finite_elements_match_closed_form(tabulated):
-    """Hermite-cubic FE of a uniform section (given as tables) against the closed form."""
+    """Hermite-cubic FE of a uniform section (given as tables) against the closed form.
+
+    The differences are the 60-element mesh's discretisation error, fixed by the mesh:
+    2.04e-7 in frequency, 6.6e-7 in shape, 4.6e-5 in slope, the same to 3 digits with the
+    newest and the oldest allowed versions. Round-off (~1e-12 here) cannot move them, so the
+    bounds (about 2.5x) only have to tell a correct mesh from a wrong one: 30 elements
+    would give 16x the frequency error."""
     value = {"x": [0.0, 1.0, LENGTH], "value": [MASS, MASS, MASS]} if tabulated else MASS
     section = Section(
         length=LENGTH,

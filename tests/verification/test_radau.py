@@ -66,7 +66,13 @@ def test_radau_matches_dop853_through_contacts():
 
     The flight switches 228 times in 0.8 s and each kink amplifies the global error: DOP853
     itself at rtol 1e-11 ends 2e-5 (relative) from DOP853 at 1e-13; Radau at 1e-11 ends 2e-6
-    from it."""
+    from it.
+
+    Observed: switch times 6.8e-11 s and states 5.9e-8 apart with the newest versions,
+    3.3e-10 s and 3.5e-7 with the oldest allowed (numpy 2.0.0 / scipy 1.13.0 / numba 0.60.0):
+    margins of 30 and 29 at least. Both stay far inside what rtol 1e-11 asks for on this
+    amplifying flight (``conftest.error_growth``: up to 1.6e-5 s and, in the first 0.1 s,
+    1.3e-5), so the fixed bounds are the sharper test and hold on both configurations."""
     model = make_model(
         1,
         joint={"freeplay_total_deg": 1.0},
@@ -92,9 +98,14 @@ def test_radau_steps_over_damped_stiff_modes():
     """Where the implicit method belongs: 8 modes per section (top structural frequency
     ~5e4 rad/s), 5 % modal damping, a linear joint. At the same tolerance the explicit loop is
     held at its stability limit and Radau IIA needs under a twentieth of its evaluations;
-    against a tight reference, Radau's rigid-body states are accurate to 1e-6 of their
-    range and its tip deflections to 1e-5 of theirs. (The top modes' velocities, about 1e-9
-    and below atol, are resolved by neither method at rtol 1e-7.)"""
+    against a tight reference, Radau's rigid-body states are accurate to 50 rtol = 5e-6 of
+    their range and its tip deflections to 100 rtol = 1e-5 of theirs. (The top modes'
+    velocities, about 1e-9 and below atol, are resolved by neither method at rtol 1e-7.)
+
+    Observed (numpy 2.4.6 / numba 0.68.1 and the oldest allowed versions): rigid-body
+    states 4.5e-7 (4.5 rtol: the global error of a few hundred steps, each held to rtol),
+    tips 1.3e-7; Radau needs 1/116 of DOP853's evaluations. The bounds leave a margin of
+    11 and 77 for a different step sequence (a step rejected or accepted on round-off)."""
     model = make_model(
         8,
         joint={"freeplay_total_deg": 0.0},
@@ -109,7 +120,7 @@ def test_radau_steps_over_damped_stiff_modes():
     nd = model.layout.n_dof
     rigid = [0, 1, 2, 3, nd, nd + 1, nd + 2, nd + 3]
     scale = np.abs(ref.y[:, rigid]).max(axis=0)
-    assert (np.abs(a.y[:, rigid] - ref.y[:, rigid]) / scale).max() < 1e-6
+    assert (np.abs(a.y[:, rigid] - ref.y[:, rigid]) / scale).max() < 5e-6
     p = model.arrays
     for j in range(2):
         eta = model.layout.eta(j)

@@ -55,14 +55,22 @@ def test_complex_step_matches_finite_differences():
 
 
 def test_zero_speed_roots_are_free_free_frequencies():
-    """At U = 0 the oscillatory roots are +-i omega of the free structure."""
+    """At U = 0 the oscillatory roots are +-i omega of the free structure.
+
+    The rigid-body roots are zero in exact arithmetic, but they form Jordan blocks (a
+    position and its rate), whose eigenvalues split by sqrt(eps |A|) under round-off of
+    relative size eps in A: sqrt(eps |A|_2) = 9.3e-5 rad/s here (|A|_2 = 3.9e7). Observed:
+    2.3e-5; over 200 perturbations of A by 4 eps (relative, per entry): up to 1.4e-4. The
+    bound is 10 sqrt(eps |A|_2) = 9.3e-4, against the slowest structural root of 105 rad/s.
+    """
     model = make_model(2, joint={"freeplay_total_deg": 0.0}, gravity=0.0)
     system = linearize(model, 0.0)
     roots = np.linalg.eigvals(system.matrix)
     oscillatory = np.abs(roots.imag) > 1.0
     assert np.abs(roots.real[oscillatory]).max() < 1e-9 * np.abs(roots).max()
-    # the rigid-body roots are zero (a Jordan block: they split by ~sqrt(eps) numerically)
-    assert np.abs(roots[~oscillatory]).max() < 1e-4
+    # the rigid-body roots are zero, to the round-off splitting of their Jordan blocks
+    jordan_split = np.sqrt(np.finfo(float).eps * np.linalg.norm(system.matrix, 2))
+    assert np.abs(roots[~oscillatory]).max() < 10.0 * jordan_split
     freq = np.sort(roots.imag[roots.imag > 1.0])
     structure = structural_frequencies(model)
     structure = np.sort(structure[structure > 1.0])
@@ -141,7 +149,13 @@ def test_divergence_converges_with_modes():
 
 
 def test_branches_are_continuous():
-    """Tracked branches change little between neighbouring speeds (no sort-induced jumps)."""
+    """Tracked branches change little between neighbouring speeds (no sort-induced jumps).
+
+    The largest step, 0.176 of the root's size, is the rigid-pitch pair meeting the real
+    axis at divergence (2475 m/s, a square-root branch point, between grid points 2470 and
+    2480); it is set by the grid, not by round-off (the roots there are conditioned to
+    ~1e-8), so it is the same with every allowed version. A swap with the nearest other
+    root would be a step of at least 0.26 there, and of order 1 elsewhere."""
     sweep = eigen_sweep(make_model(2), np.arange(0.0, 3001.0, 10.0))
     jumps = np.abs(np.diff(sweep.eigenvalues, axis=0))
     size = np.abs(sweep.eigenvalues[1:]) + 10.0

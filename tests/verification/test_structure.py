@@ -56,7 +56,13 @@ def test_free_free_convergence():
 
 def test_top_frequency_grows_with_modes():
     """The joint-rotation mode of the cantilever basis stiffens as modes are added (it sets
-    the explicit step limit): paper data, about 223, 1615, 4253 rad/s for 0, 1, 2 modes."""
+    the explicit step limit): paper data, 223.428, 1615.266, 4253.276 rad/s for 0, 1, 2 modes.
+
+    The frequencies are fixed by the model (the central-difference stiffness is exact for
+    the linear restoring forces up to round-off, ~eps / h = 2e-10 relative); the reference
+    values are rounded to 7 digits (<= 2.2e-6 relative), so rtol 2e-5 has a margin of 9
+    over that rounding and of ~1e5 over round-off. (The earlier reference 223.8 was 1.7e-3
+    off, against a bound of 2e-3.)"""
     tops = [
         structural_frequencies(
             make_model(
@@ -65,4 +71,4 @@ def test_top_frequency_grows_with_modes():
         ).max()
         for n in (0, 1, 2)
     ]
-    np.testing.assert_allclose(tops, [223.8, 1615.3, 4253.3], rtol=2e-3)
+    np.testing.assert_allclose(tops, [223.428, 1615.266, 4253.276], rtol=2e-5)
