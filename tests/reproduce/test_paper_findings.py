@@ -72,7 +72,10 @@ def test_table7_two_families_set_by_the_limit(flights):
 
 
 def test_table6_freeplay_lengthens_a_low_launch(flights):
-    """Paper Table 6 at 10 deg: freeplay 15.3 km against linear 11.6 km (+32 %)."""
+    """Paper Table 6 at 10 deg: freeplay 15.3 km against linear 11.6 km (+32 %).
+
+    Ours: +33 %; the freeplay flight (thousands of switches) varies by 0.5 % with 1e-9 rad
+    or 0.05 deg of initial joint angle (12068-12128 m), far inside the 1.2 factor."""
     free = flights["t6 freeplay"].summary
     linear = flights["t6 linear"].summary
     assert free["range_m"] > 1.2 * linear["range_m"]
@@ -82,7 +85,15 @@ def test_table6_freeplay_lengthens_a_low_launch(flights):
 
 
 def test_fig5_structure_changes_the_range_little(flights):
-    """Paper Fig. 5: rigid and elastic sections give nearly the same range (about 2 %)."""
+    """Paper Fig. 5: rigid and elastic sections give nearly the same range (about 2 %).
+
+    These flights start in the middle of the dead band and switch thousands of times, so
+    which stop the rigid vehicle rides after burn-out is decided by 1e-9 rad of initial
+    joint angle (or by rtol): measured with rtol 1e-8 ... 2e-7 and initial joint angles of
+    +-1e-9 and +-0.05 deg, the elastic one always rides the upper stop (30533 m, to 2e-5)
+    and the rigid one the upper (30511-30528 m) or the lower (30099-30105 m). The ratio is
+    thus either about 0.07 % or about 1.4 % (as in the default run); the paper's 2 % covers
+    both outcomes, the within-outcome spread (~1e-5) cannot reach it."""
     elastic = flights["f5 1 mode"].summary["range_m"]
     rigid = flights["f5 rigid"].summary["range_m"]
     assert abs(rigid / elastic - 1.0) < 0.02

@@ -115,7 +115,8 @@ def test_switching_is_accurate_where_smoothing_is_not():
     40 runs from initial states perturbed by 1e-14 (relative; the outcomes are bimodal,
     0.02-0.14 or 0.44-0.81, as one contact's crossing step falls) and at most 1.13 over
     rtol 3e-8 ... 1e-6; the largest switch-time error seen is 1.96e-6 s (switch 33 of 33 at
-    0.48 s). c = 10 gives a margin of about 9. At the last switch (k = 33, |rate| 1.05
+    0.48 s). With the oldest allowed versions (numpy 2.0.0, numba 0.60.0) the same 40 runs
+    give at most 0.43. c = 10 gives a margin of about 9. At the last switch (k = 33, |rate| 1.05
     rad/s) the bound is 2.5e-5 s, and it is smaller before, so a switch that is off by
     1e-4 s fails. The reference's own error (against rtol 1e-13) is below 1e-11 s. None of
     the crossings is grazing (|rate| > 1 rad/s, a contact goes ~5e-3 rad past the stop,

@@ -104,8 +104,9 @@ def test_radau_steps_over_damped_stiff_modes():
 
     Observed (numpy 2.4.6 / numba 0.68.1 and the oldest allowed versions): rigid-body
     states 4.5e-7 (4.5 rtol: the global error of a few hundred steps, each held to rtol),
-    tips 1.3e-7; Radau needs 1/116 of DOP853's evaluations. The bounds leave a margin of
-    11 and 77 for a different step sequence (a step rejected or accepted on round-off)."""
+    tips 1.3e-7 (newest) and 6.5e-7 (oldest); Radau needs 1/116 of DOP853's evaluations.
+    The bounds leave a margin of 11 and 15 for a different step sequence (a step rejected
+    or accepted on round-off)."""
     model = make_model(
         8,
         joint={"freeplay_total_deg": 0.0},
