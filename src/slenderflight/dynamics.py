@@ -17,11 +17,11 @@ import numpy as np
 from numba import njit
 
 from slenderflight.atmosphere import density_at
-from slenderflight.joint import joint_energy, joint_moment
+from slenderflight.joint import EXACT, joint_energy, joint_moment
 
 
 @njit(cache=True)
-def mass_matrix_and_forces(t, y, thrust_on, p):
+def mass_matrix_and_forces(t, y, thrust_on, p, region=EXACT):
     """Mass matrix ``M(q)`` and generalised force ``f = Q - h(q, q_dot) - dV/dq``.
 
     Parameters
@@ -34,6 +34,9 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         1.0 during the burn, 0.0 after.
     p : ModelArrays
         Assembled model.
+    region : int
+        The joint region whose law holds (:func:`slenderflight.joint.joint_moment`); by
+        default the law is taken from the deflection.
     """
     n0 = p.n_modes[0]
     nd = 4 + n0 + p.n_modes[1]
@@ -144,7 +147,7 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         f[1] -= qs * p.drag_coefficient * speed * vy
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
-    m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness)
+    m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness, region)
     m_joint += p.joint_damping * (qd[3] - qd[2])
     f[2] += m_joint
     f[3] -= m_joint
@@ -204,9 +207,9 @@ def solve_mass(mass, f):
 
 
 @njit(cache=True)
-def rhs_into(t, y, thrust_on, p, out):
+def rhs_into(t, y, thrust_on, p, out, region=EXACT):
     """:func:`rhs` written into ``out`` (the integrators' stage rows; no allocation)."""
-    mass, f = mass_matrix_and_forces(t, y, thrust_on, p)
+    mass, f = mass_matrix_and_forces(t, y, thrust_on, p, region)
     nd = f.size
     solve_mass(mass, f)
     for i in range(nd):
@@ -216,9 +219,10 @@ def rhs_into(t, y, thrust_on, p, out):
 
 
 @njit(cache=True)
-def rhs(t, y, thrust_on, p):
-    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)``."""
-    return rhs_into(t, y, thrust_on, p, np.empty_like(y))
+def rhs(t, y, thrust_on, p, region=EXACT):
+    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)`` (``region`` as in
+    :func:`mass_matrix_and_forces`)."""
+    return rhs_into(t, y, thrust_on, p, np.empty_like(y), region)
 
 
 @njit(cache=True)

@@ -10,7 +10,9 @@ With ``delta = theta2 - theta1 - offset`` and half-width ``h`` the law is piecew
 equation and ``-M`` on the forward one. ``h = 0`` is a linear spring. The moment is
 continuous and its slope jumps at ``delta = +-h``; the integrator ends a segment at each of
 those kinks (an event) and restarts there, so that every step sees one linear law.
-This module is the one place that knows the law; swapping it changes nothing else.
+Within a segment the right-hand side holds the segment's region (``joint_moment(...,
+region)``), so no step integrates across the kink. This module is the one place that knows
+the law; swapping it changes nothing else.
 """
 
 from __future__ import annotations
@@ -19,12 +21,28 @@ import numpy as np
 from numba import njit
 
 LOWER, SLACK, UPPER = -1, 0, 1
+#: the law as a function of the deflection alone (no region held): linearisation, energy
+EXACT = 2
 
 
 @njit(cache=True)
-def joint_moment(delta, half_width, stiffness):
+def joint_moment(delta, half_width, stiffness, region=EXACT):
     """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad] (real or complex; the
-    region is decided by the real part)."""
+    region is decided by the real part).
+
+    ``region`` (LOWER, SLACK or UPPER) holds that region's linear law whatever ``delta`` is:
+    the law a segment of the flight integrates, continued smoothly past the boundary that
+    ends the segment, so that the step that crosses it integrates a smooth right-hand side
+    (its error estimate and continuous extension stay valid up to the crossing, where the
+    law changes and the moment is continuous). ``EXACT`` (the default) takes the region
+    from ``delta``. A linear spring (``half_width == 0``) has one law.
+    """
+    if region != EXACT and half_width > 0.0:
+        if region == UPPER:
+            return stiffness * (delta - half_width)
+        if region == LOWER:
+            return stiffness * (delta + half_width)
+        return 0.0 * delta
     # closed comparisons: on a boundary both sides give 0, and a linear spring (h = 0) keeps
     # its slope K at delta = 0, which the complex-step linearisation differentiates
     if delta.real >= half_width:

@@ -380,6 +380,7 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
                 limits=run.limits,
                 watch=watch,
                 out=run.rows,
+                region=run.region,
             )
         except KeyboardInterrupt:  # the segment is lost whole
             run.keep(run.t, run.y)

@@ -38,7 +38,7 @@ def rms_norm(v, scale):
 
 
 @njit(cache=True)
-def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
+def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order, region):
     """First step for a method whose local error is ``O(h^(order + 1))`` (HNW I, II.4);
     0 for an empty span (the kernels then take no step)."""
     if span <= 0.0:
@@ -48,7 +48,7 @@ def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order):
     d1 = rms_norm(f, scale)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, span)
-    f1 = rhs(t + h0, y + h0 * f, thrust_on, p)
+    f1 = rhs(t + h0, y + h0 * f, thrust_on, p, region)
     d2 = rms_norm(f1 - f, scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -181,16 +181,17 @@ def any_crossed(g_old, g_new, direction):
 
 
 @njit(cache=True)
-def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset):
-    """Fraction of the step where event ``e`` crosses (Illinois), on the far side.
+def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset, x_lo=0.0, x_hi=1.0):
+    """Fraction of the step where event ``e`` crosses (Illinois) in ``[x_lo, x_hi]``, on the
+    far side; ``g0`` and ``g1`` are the event function at ``x_lo`` and ``x_hi``.
 
     The bracket ``[lo, hi]`` keeps ``lo`` strictly on the starting side (the sign of ``g0``)
     and ``hi`` on the far side or on zero, so the returned ``hi`` is never before the crossing.
     """
     if g0 == 0.0:
-        return 0.0
-    lo, flo = 0.0, g0
-    hi, fhi = 1.0, g1
+        return x_lo
+    lo, flo = x_lo, g0
+    hi, fhi = x_hi, g1
     near_positive = g0 > 0.0
     side = 0
     tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
@@ -212,6 +213,122 @@ def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset):
                 fhi *= 0.5
             side = 1
     return hi
+
+
+@njit(cache=True)
+def _approach(y, e, direction, levels, offset):
+    """``(a, a_dot)`` of boundary event ``e`` at state ``y``: ``a = d (delta - level)`` is
+    negative on the side the boundary is watched from and reaches 0 at the crossing."""
+    nd = y.size // 2
+    d = direction[e]
+    b = e - FIRST_BOUNDARY
+    return d * (y[3] - y[2] - offset - levels[b]), d * (y[nd + 3] - y[nd + 2])
+
+
+@njit(cache=True)
+def may_graze(y, y_new, direction, levels, offset):
+    """True when a watched boundary may have been crossed in the step without the sign
+    change that :func:`any_crossed` tests: approached at the start and left at the end while
+    both ends stay on the near side (an extremum of the deflection inside the step, which
+    may cross the boundary and come back: an excursion shorter than the step), or on or
+    beyond it at the start (see :func:`boundary_crossing`)."""
+    for e in range(FIRST_BOUNDARY, FIRST_BOUNDARY + levels.size):
+        a0, r0 = _approach(y, e, direction, levels, offset)
+        a1, r1 = _approach(y_new, e, direction, levels, offset)
+        if a0 < 0.0 and a1 < 0.0 and r0 > 0.0 and r1 < 0.0:
+            return True
+        if a0 > 0.0 or (a0 == 0.0 and (r0 >= 0.0 or a1 > 0.0)):
+            return True
+    return False
+
+
+@njit(cache=True)
+def _extremum(e, kind, dense, y_old, h, t, direction, levels, offset, r0, r1):
+    """Fraction of the step where the rate of boundary event ``e``'s approach function
+    changes sign between ``r0`` (at 0) and ``r1`` (at 1), on the continuous extension
+    (Illinois), and the approach function there."""
+    lo, flo = 0.0, r0
+    hi, fhi = 1.0, r1
+    rising = r0 > 0.0
+    tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
+    side = 0
+    for _ in range(200):
+        if hi - lo <= tol:
+            break
+        x = (lo * fhi - hi * flo) / (fhi - flo)
+        if not (lo < x < hi):
+            x = 0.5 * (lo + hi)
+        fx = _approach(state_at(kind, dense, y_old, x), e, direction, levels, offset)[1]
+        if (fx > 0.0) != rising or fx == 0.0:
+            hi, fhi = x, fx
+            if side == -1:
+                flo *= 0.5
+            side = -1
+        else:
+            lo, flo = x, fx
+            if side == 1:
+                fhi *= 0.5
+            side = 1
+    a_lo = _approach(state_at(kind, dense, y_old, lo), e, direction, levels, offset)[0]
+    a_hi = _approach(state_at(kind, dense, y_old, hi), e, direction, levels, offset)[0]
+    if rising:  # a maximum
+        return (lo, a_lo) if a_lo >= a_hi else (hi, a_hi)
+    return (lo, a_lo) if a_lo <= a_hi else (hi, a_hi)
+
+
+@njit(cache=True)
+def boundary_crossing(e, kind, dense, y, y_new, h, t, p, limits, levels, offset, direction):
+    """Fraction of the step at which boundary event ``e`` is crossed, or -1.
+
+    With ``a = d (delta - level)`` (negative on the side the boundary is watched from):
+
+    * ``a`` from negative to zero or positive: the crossing, located as any event;
+    * negative at both ends, its rate positive at the start and negative at the end: the
+      extremum inside the step is located (a root of the rate); if ``a`` reaches zero
+      there, the crossing is located between the start and the extremum: an excursion
+      shorter than the step is not stepped over;
+    * zero or positive at the start (the state is on the boundary or, by round-off of a
+      located restart, just past it): crossed at once (fraction 0) if it is past it or moves
+      past it, else, if it is past it at the end, between the minimum inside the step and
+      the end. So a segment never integrates its region's law on the wrong side of a
+      boundary it watches.
+    """
+    a0, r0 = _approach(y, e, direction, levels, offset)
+    a1, r1 = _approach(y_new, e, direction, levels, offset)
+    d = direction[e]
+    if a0 < 0.0:
+        if a1 >= 0.0:
+            return locate(e, kind, dense, y, d * a0, d * a1, h, t, p, limits, levels, offset)
+        if r0 > 0.0 and r1 < 0.0:
+            x_peak, a_peak = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
+            if a_peak >= 0.0:
+                return locate(
+                    e,
+                    kind,
+                    dense,
+                    y,
+                    d * a0,
+                    d * a_peak,
+                    h,
+                    t,
+                    p,
+                    limits,
+                    levels,
+                    offset,
+                    0.0,
+                    x_peak,
+                )
+        return -1.0
+    if a0 > 0.0 or r0 >= 0.0:
+        return 0.0
+    if a1 <= 0.0:
+        return -1.0
+    if r1 <= 0.0:  # no single minimum to bracket from: at once
+        return 0.0
+    x_low, a_low = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
+    if a_low >= 0.0:
+        return 0.0
+    return locate(e, kind, dense, y, d * a_low, d * a1, h, t, p, limits, levels, offset, x_low, 1.0)
 
 
 @njit(cache=True)
@@ -242,25 +359,44 @@ def after_step(
     t``) and find its first terminal event.
 
     ``dense`` is the step's continuous extension (any shape when the step holds no sample and
-    no sign change); ``crossing`` is ``any_crossed(g_old, g_new, direction)``, which the
-    kernel needs first to decide whether to build ``dense``. ``samples`` is the flight's
-    whole sample grid and ``out_y`` its output rows (row ``k`` holds the state at
-    ``samples[k]``); the samples from ``k_sample`` on that fall in the step are written
-    there, so a flight's samples cost the same however many segments it has. Writes into
-    ``out_y`` and ``apo_t``/``apo_y``; returns ``(k_sample, n_apo, hit, t_hit)``, with
-    ``hit = -1`` when no terminal event falls in the step.
+    no sign change); ``crossing`` is ``any_crossed(g_old, g_new, direction)`` or
+    ``may_graze(...)``, which the kernel needs first to decide whether to build ``dense``.
+    A boundary whose event function has the same sign at both ends is crossed all the same
+    when the extremum of the joint deflection inside the step (a root of its rate on the
+    continuous extension) lies beyond it: the crossing is then located between the step's
+    start and that extremum, so an excursion shorter than a step is not stepped over.
+    ``samples`` is the flight's whole sample grid and ``out_y`` its output rows (row
+    ``k`` holds the state at ``samples[k]``); the samples from ``k_sample`` on that fall in
+    the step are written there, so a flight's samples cost the same however many segments
+    it has. Writes into ``out_y`` and ``apo_t``/``apo_y``; returns ``(k_sample, n_apo,
+    hit, t_hit, x_hit)``, with ``hit = -1`` when no terminal event falls in the step;
+    ``x_hit`` is the event's fraction of the step, at which the caller evaluates the
+    restart state (the fraction the event was located at, so that the state is on the far
+    side of the boundary or on it).
     """
     n_ev = g_old.size
     t_hit = np.inf
+    x_hit = 1.0
     hit = -1
     if crossing:
         for e in range(n_ev):
-            if e == APOGEE or not crossed(e, g_old[e], g_new[e], direction[e]):
+            if e == APOGEE:
                 continue
-            x = locate(e, kind, dense, y, g_old[e], g_new[e], h_step, t, p, limits, levels, offset)
+            if e >= FIRST_BOUNDARY:
+                x = boundary_crossing(
+                    e, kind, dense, y, y_new, h_step, t, p, limits, levels, offset, direction
+                )
+                if x < 0.0:
+                    continue
+            elif crossed(e, g_old[e], g_new[e], direction[e]):
+                x = locate(
+                    e, kind, dense, y, g_old[e], g_new[e], h_step, t, p, limits, levels, offset
+                )
+            else:
+                continue
             t_e = t + x * h_step
             if t_e < t_hit:
-                t_hit, hit = t_e, e
+                t_hit, hit, x_hit = t_e, e, x
         if crossed(APOGEE, g_old[APOGEE], g_new[APOGEE], direction[APOGEE]):
             x = locate(
                 APOGEE,
@@ -289,4 +425,4 @@ def after_step(
         else:
             out_y[k_sample] = state_at(kind, dense, y, (ts - t) / h_step)
         k_sample += 1
-    return k_sample, n_apo, hit, t_hit
+    return k_sample, n_apo, hit, t_hit, x_hit

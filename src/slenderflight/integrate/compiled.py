@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from slenderflight.integrate import Segment, dop853, radau, sample_rows
+from slenderflight.joint import EXACT
 
 KERNELS = {"DOP853": dop853.integrate_segment, "Radau": radau.integrate_segment}
 
@@ -35,6 +36,7 @@ def run_segment(
     method="DOP853",
     max_steps=20_000,
     out=None,
+    region=EXACT,
 ) -> Segment:
     """One segment with the compiled kernel ``method``; ``watch`` as from
     ``joint.boundaries``.
@@ -43,7 +45,8 @@ def run_segment(
     are written into the rows of ``out`` with the same index (a new buffer when ``out`` is
     None), and the segment's ``t``/``y`` are views of them: no per-segment copy or search
     over the grid beyond a bisection. Returns after at most ``max_steps`` steps with
-    ``paused=True`` so that the caller can report progress and resume.
+    ``paused=True`` so that the caller can report progress and resume. ``region`` is the
+    joint law the segment holds (:func:`slenderflight.joint.joint_moment`).
     """
     out, k_start = sample_rows(samples, t0, np.size(y0), out)
     levels = np.array([b[0] for b in watch], dtype=float)
@@ -65,6 +68,7 @@ def run_segment(
         directions,
         float(model.arrays.joint_offset),
         int(max_steps),
+        int(region),
     )
     k_end, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
     failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""

@@ -23,6 +23,7 @@ from slenderflight.integrate.common import (
     event_directions,
     event_values,
     initial_step,
+    may_graze,
     smallest_step,
     state_at,
 )
@@ -63,14 +64,14 @@ def _stage_state(y, h, k, coefficients, count, work):
 
 
 @njit(cache=True)
-def _step(t, y, f, h, thrust_on, p, k, work):
+def _step(t, y, f, h, thrust_on, p, k, work, region):
     """One DOP853 step; fills stages ``k[0..12]``; returns ``y_new`` (``k[12]`` = f_new).
 
     ``work`` (size n) holds each stage's input state."""
     n = y.size
     k[0] = f
     for s in range(1, N_STAGES):
-        rhs_into(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p, k[s])
+        rhs_into(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p, k[s], region)
     dy = np.zeros(n)
     for j in range(N_STAGES):
         b = B[j]
@@ -80,7 +81,7 @@ def _step(t, y, f, h, thrust_on, p, k, work):
     y_new = np.empty(n)
     for i in range(n):
         y_new[i] = y[i] + h * dy[i]
-    rhs_into(t + h, y_new, thrust_on, p, k[N_STAGES])
+    rhs_into(t + h, y_new, thrust_on, p, k[N_STAGES], region)
     return y_new
 
 
@@ -106,12 +107,12 @@ def _error_norm(k, h, y, y_new, rtol, atol):
 
 
 @njit(cache=True)
-def _dense(t, y_old, y_new, h, thrust_on, p, k, work):
+def _dense(t, y_old, y_new, h, thrust_on, p, k, work, region):
     """Coefficients ``F`` (7, n) of the continuous extension on the step just taken."""
     n = y_old.size
     for s in range(3):
         stage = _stage_state(y_old, h, k, A_EXTRA[s], N_STAGES + 1 + s, work)
-        rhs_into(t + C_EXTRA[s] * h, stage, thrust_on, p, k[N_STAGES + 1 + s])
+        rhs_into(t + C_EXTRA[s] * h, stage, thrust_on, p, k[N_STAGES + 1 + s], region)
     big_f = np.empty((INTERPOLATOR_POWER, n))
     delta = y_new - y_old
     big_f[0] = delta
@@ -144,8 +145,10 @@ def integrate_segment(
     directions,
     offset,
     max_steps,
+    region,
 ):
-    """Integrate from ``t0`` to ``t_bound`` or the first terminal event.
+    """Integrate from ``t0`` to ``t_bound`` or the first terminal event, the joint held in
+    ``region``'s law (:func:`slenderflight.joint.joint_moment`).
 
     ``samples`` is the flight's sample grid and ``out_y`` its preallocated rows; the samples
     after ``t0`` are written from row ``k_sample`` on (the first grid time after ``t0``).
@@ -164,13 +167,13 @@ def integrate_segment(
     no_dense = np.empty((0, 0))  # steps without a sample or a sign change build no extension
     t = t0
     y = y0.copy()
-    f = rhs(t, y, thrust_on, p)
+    f = rhs(t, y, thrust_on, p, region)
     n_rhs = 1
     span = t_bound - t0
     if first_step > 0.0:
         h = first_step
     else:
-        h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7)
+        h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7, region)
         n_rhs += 1
     g_old = event_values(y, p, limits, levels, offset)
     steps = 0
@@ -187,7 +190,7 @@ def integrate_segment(
             if t_new > t_bound:
                 t_new = t_bound
             h_step = t_new - t
-            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work)
+            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work, region)
             n_rhs += N_STAGES
             err = _error_norm(ks, h_step, y, y_new, rtol, atol)
             if not math.isfinite(err):
@@ -204,12 +207,14 @@ def integrate_segment(
             rejected = True
         g_new = event_values(y_new, p, limits, levels, offset)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
-        crossing = any_crossed(g_old, g_new, direction)
+        crossing = any_crossed(g_old, g_new, direction) or may_graze(
+            y, y_new, direction, levels, offset
+        )
         big_f = no_dense
         if has_sample or crossing:
-            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work)
+            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work, region)
             n_rhs += 3
-        k_sample, n_apo, hit, t_hit = after_step(
+        k_sample, n_apo, hit, t_hit, x_hit = after_step(
             DOP853_DENSE,
             big_f,
             t,
@@ -233,7 +238,7 @@ def integrate_segment(
             offset,
         )
         if hit >= 0:
-            y_hit = state_at(DOP853_DENSE, big_f, y, (t_hit - t) / h_step)
+            y_hit = state_at(DOP853_DENSE, big_f, y, x_hit)
             return k_sample, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h
         t = t_new
         y = y_new

@@ -151,6 +151,7 @@ def fly(
             directions[:n_watch].copy(),
             offset,
             max_steps,
+            region,
         )
         if method == RADAU:
             res = radau.integrate_segment(*args)

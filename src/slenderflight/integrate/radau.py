@@ -40,9 +40,11 @@ from slenderflight.integrate.common import (
     event_directions,
     event_values,
     initial_step,
+    may_graze,
     rms_norm,
     smallest_step,
 )
+from slenderflight.joint import EXACT
 
 S6 = 6.0**0.5
 C = np.array([(4.0 - S6) / 10.0, (4.0 + S6) / 10.0, 1.0])  # collocation nodes
@@ -146,7 +148,7 @@ def lu_solve(lu, piv, b):
 
 
 @njit(cache=True)
-def jacobian(t, y, thrust_on, p):
+def jacobian(t, y, thrust_on, p, region=EXACT):
     """``d rhs / d y`` by the complex step, column by column (exact to round-off)."""
     n = y.size
     jac = np.empty((n, n))
@@ -155,7 +157,7 @@ def jacobian(t, y, thrust_on, p):
         for i in range(n):
             yc[i] = y[i]
         yc[k] = y[k] + 1j * COMPLEX_STEP
-        column = rhs(t, yc, thrust_on, p)
+        column = rhs(t, yc, thrust_on, p, region)
         for i in range(n):
             jac[i, k] = column[i].imag / COMPLEX_STEP
     return jac
@@ -178,7 +180,9 @@ def _iteration_matrices(jac, h):
 
 
 @njit(cache=True)
-def _solve_collocation(t, y, h, z0, scale, tol, lu_r, piv_r, lu_c, piv_c, thrust_on, p, work):
+def _solve_collocation(
+    t, y, h, z0, scale, tol, lu_r, piv_r, lu_c, piv_c, thrust_on, p, work, region
+):
     """Simplified Newton iterations for the stage increments ``Z`` (3, n).
 
     Returns ``(converged, iterations, Z, rate, evaluations)``; ``rate`` is the last
@@ -204,7 +208,7 @@ def _solve_collocation(t, y, h, z0, scale, tol, lu_r, piv_r, lu_c, piv_c, thrust
         for i in range(3):
             for c in range(n):
                 work[c] = y[c] + z[i, c]
-            f[i] = rhs(t + C[i] * h, work, thrust_on, p)
+            f[i] = rhs(t + C[i] * h, work, thrust_on, p, region)
             evaluations += 1
             for c in range(n):
                 if not math.isfinite(f[i, c]):
@@ -278,6 +282,7 @@ def integrate_segment(
     directions,
     offset,
     max_steps,
+    region,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event; the signature and
     returns of :func:`slenderflight.integrate.dop853.integrate_segment`."""
@@ -289,16 +294,16 @@ def integrate_segment(
     newton_tol = max(10.0 * EPS / rtol, min(0.03, rtol**0.5))
     t = t0
     y = y0.copy()
-    f = rhs(t, y, thrust_on, p)
+    f = rhs(t, y, thrust_on, p, region)
     n_rhs = 1
     if first_step > 0.0:
         h_abs = first_step
     else:
-        h_abs = initial_step(t, y, f, thrust_on, p, rtol, atol, t_bound - t0, 3)
+        h_abs = initial_step(t, y, f, thrust_on, p, rtol, atol, t_bound - t0, 3, region)
         n_rhs += 1
     h_abs_old = -1.0
     err_old = -1.0
-    jac = jacobian(t, y, thrust_on, p)
+    jac = jacobian(t, y, thrust_on, p, region)
     n_rhs += n
     current_jac = True
     lu_r, piv_r, lu_c, piv_c = _iteration_matrices(jac, 1.0)  # types only; not valid yet
@@ -359,12 +364,13 @@ def integrate_segment(
                     thrust_on,
                     p,
                     work,
+                    region,
                 )
                 n_rhs += used
                 if not converged:
                     if current_jac:
                         break
-                    jac = jacobian(t, y, thrust_on, p)
+                    jac = jacobian(t, y, thrust_on, p, region)
                     n_rhs += n
                     current_jac = True
                     lu_valid = False
@@ -379,7 +385,7 @@ def integrate_segment(
             err = rms_norm(error, scale)
             safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + iterations)
             if rejected and err > 1.0:
-                error = lu_solve(lu_r, piv_r, rhs(t, y + error, thrust_on, p) + ze)
+                error = lu_solve(lu_r, piv_r, rhs(t, y + error, thrust_on, p, region) + ze)
                 n_rhs += 1
                 err = rms_norm(error, scale)
             if not math.isfinite(err):
@@ -400,10 +406,10 @@ def integrate_segment(
             factor = 1.0
         else:
             lu_valid = False
-        f_new = rhs(t_new, y_new, thrust_on, p)
+        f_new = rhs(t_new, y_new, thrust_on, p, region)
         n_rhs += 1
         if recompute_jac:
-            jac = jacobian(t_new, y_new, thrust_on, p)
+            jac = jacobian(t_new, y_new, thrust_on, p, region)
             n_rhs += n
             current_jac = True
         else:
@@ -416,7 +422,7 @@ def integrate_segment(
         have_dense = True
         t_old, y_old, h_old = t, y, h
         g_new = event_values(y_new, p, limits, levels, offset)
-        k_sample, n_apo, hit, t_hit = after_step(
+        k_sample, n_apo, hit, t_hit, x_hit = after_step(
             COLLOCATION,
             dense,
             t,
@@ -427,7 +433,7 @@ def integrate_segment(
             g_old,
             g_new,
             direction,
-            any_crossed(g_old, g_new, direction),
+            any_crossed(g_old, g_new, direction) or may_graze(y, y_new, direction, levels, offset),
             samples,
             k_sample,
             out_y,
@@ -440,7 +446,7 @@ def integrate_segment(
             offset,
         )
         if hit >= 0:
-            y_hit = collocation_state(dense, y, (t_hit - t) / h)
+            y_hit = collocation_state(dense, y, x_hit)
             return k_sample, n_apo, apo_t, apo_y, hit, t_hit, y_hit, n_rhs, 0, h_abs
         t = t_new
         y = y_new

@@ -12,6 +12,7 @@ import numpy as np
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, Segment, sample_rows
 from slenderflight.integrate.common import validity_margin
+from slenderflight.joint import EXACT
 
 
 def run_segment(
@@ -31,11 +32,14 @@ def run_segment(
     progress=None,
     rhs_function=rhs,
     out=None,
+    region=EXACT,
 ) -> Segment:
     """One segment with ``solve_ivp``; same contract as the compiled ``run_segment``.
 
     ``rhs_function(t, y, thrust_on, arrays)`` replaces the package's right-hand side (the
-    speed benchmark passes its plain-NumPy baseline of the same equations).
+    speed benchmark passes its plain-NumPy baseline of the same equations; it applies the
+    joint law by the deflection). The package's own right-hand side holds ``region``'s law
+    in the segment, as the compiled kernels do.
     """
     from scipy.integrate import solve_ivp  # imported when this back-end is used
 
@@ -72,7 +76,7 @@ def run_segment(
         rtol=rtol,
         atol=atol,
         first_step=first_step,
-        args=(thrust_on, p),
+        args=(thrust_on, p, region) if rhs_function is rhs else (thrust_on, p),
     )
     t_out = np.asarray(sol.t, dtype=float)
     y_out = np.asarray(sol.y, dtype=float).T.reshape(t_out.size, len(y0))
