@@ -357,7 +357,7 @@ class Initial(_Strict):
         return math.radians(deg)
 
 
-COMPILED_METHODS = ("DOP853", "Radau")
+COMPILED_METHODS = ("auto", "DOP853", "Radau")
 
 
 class Solver(_Strict):
@@ -367,10 +367,12 @@ class Solver(_Strict):
         default="compiled",
         description="compiled: the whole flight in compiled code; scipy: solve_ivp (the reference)",
     )
-    method: Literal["DOP853", "RK45", "Radau", "LSODA", "BDF"] = Field(
-        default="DOP853",
-        description="integration method; the compiled back-end has DOP853 (explicit, the "
-        "default) and Radau (implicit Radau IIA); the others need scipy",
+    method: Literal["auto", "DOP853", "RK45", "Radau", "LSODA", "BDF"] = Field(
+        default="auto",
+        description="integration method; the compiled back-end has auto (the default: "
+        "DOP853, going over to Radau where DOP853's step is held by stability), DOP853 "
+        "(explicit) and Radau (implicit Radau IIA); the others need scipy, where auto "
+        "means DOP853",
     )
     rtol: float = Field(default=1e-7, gt=1e-14, lt=1e-1)
     atol: float = Field(default=1e-9, ge=MIN_ATOL, lt=1.0)
@@ -420,7 +422,7 @@ class Solver(_Strict):
             raise field_error(
                 "method",
                 f"method {self.method!r} needs backend = 'scipy'; the compiled back-end "
-                f"has {' and '.join(COMPILED_METHODS)}",
+                f"has {', '.join(COMPILED_METHODS)}",
             )
         return self
 

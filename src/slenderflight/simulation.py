@@ -177,7 +177,10 @@ def simulate(
                 _fly_compiled(run, interrupted)
             else:
                 extra = {} if rhs_function is None else {"rhs_function": rhs_function}
-                segment = partial(reference.run_segment, method=method, progress=progress, **extra)
+                scipy_method = "DOP853" if method == "auto" else method
+                segment = partial(
+                    reference.run_segment, method=scipy_method, progress=progress, **extra
+                )
                 _fly_segments(run, segment, interrupted)
 
     # the grid rows written, then the off-grid rows; a part of the buffer is copied once
@@ -198,7 +201,13 @@ def simulate(
         message=run.message,
         n_rhs=run.n_rhs,
         wall_time=_time.perf_counter() - run.start,
-        solver={"backend": backend, "method": method, "rtol": rtol, "atol": atol},
+        solver={
+            "backend": backend,
+            "method": method,
+            "rtol": rtol,
+            "atol": atol,
+            "implicit_segments": run.implicit_segments,
+        },
     )
 
 
@@ -220,6 +229,8 @@ class _Run:
     n_switches: int = 0
     first_step: float = 0.0
     k_done: int = 1  # grid rows written
+    mode: int = 0  # method auto: explicit, implicit or explicit-only in the current segment
+    implicit_segments: int = 0
     n_rhs: int = 0
     times: list = _field(default_factory=list)  # off-grid rows: apogees, events, end states
     states: list = _field(default_factory=list)
@@ -285,11 +296,24 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
     capacity = 256
     ev_t, ev_kind = np.empty(capacity), np.empty(capacity, np.int64)
     ev_region, ev_y = np.empty(capacity, np.int64), np.empty((capacity, n))
-    method = flight.RADAU if opts.method == "Radau" else flight.DOP853
+    method = {"Radau": flight.RADAU, "DOP853": flight.DOP853}.get(opts.method, flight.AUTO)
     region_before = run.region  # the region the next recorded contact leaves
     n_seen = 0
     while not run.budget_spent(interrupted):
-        code, t, y, thrust_on, region, n_switches, first_step, k_done, n_ev, n_rhs = flight.fly(
+        (
+            code,
+            t,
+            y,
+            thrust_on,
+            region,
+            n_switches,
+            first_step,
+            k_done,
+            n_ev,
+            n_rhs,
+            mode,
+            n_implicit,
+        ) = flight.fly(
             method,
             p,
             run.t,
@@ -314,7 +338,10 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             n_seen,
             _MAX_STEPS,
             _EVALUATIONS_PER_CALL,
+            run.mode,
         )
+        run.mode = int(mode)
+        run.implicit_segments += int(n_implicit)
         run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region)
         run.n_switches, run.first_step, run.k_done = int(n_switches), float(first_step), int(k_done)
         run.n_rhs += int(n_rhs)
@@ -484,7 +511,7 @@ def estimated_cost(model: Model, opts) -> dict[str, float]:
         span = min(span, case.thrust.burn_time + v_max / g + fall)
     omega_top = max((float(np.max(m.frequencies)) for m in model.modes if m.n_modes), default=0.0)
     pieces = {}  # what sets a step floor: (duration, floor)
-    if opts.method in ("DOP853", "RK45") and omega_top > 0.0:
+    if opts.method in ("DOP853", "RK45") and omega_top > 0.0:  # "auto" leaves the floor
         pieces["structure"] = (span, DOP853_IMAGINARY_LIMIT / omega_top)
     omega = case.thrust.misalignment_frequency
     if case.thrust.force > 0.0 and case.thrust.misalignment_amplitude_deg != 0.0 and omega > 0:

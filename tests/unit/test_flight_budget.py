@@ -121,16 +121,19 @@ def test_cost_estimate_is_a_lower_bound_of_the_evaluations(n_modes, changes, cau
     1e5 rad/s: two steps per period (Nyquist; DOP853 takes 3-8)."""
     case = sf.paper_case(n_modes).with_changes(**changes)
     model = sf.assemble(case)
-    traj = sf.simulate(model, max_time=0.2)
-    cost = estimated_cost(model, case.solver.model_copy(update={"max_time": 0.2}))
+    traj = sf.simulate(model, max_time=0.2, method="DOP853")
+    cost = estimated_cost(
+        model, case.solver.model_copy(update={"max_time": 0.2, "method": "DOP853"})
+    )
     assert cost["span_s"] == pytest.approx(0.2) and cost["cause"] == cause
     assert 0 < cost["evaluations"] <= traj.n_rhs, (cost, traj.n_rhs)
 
 
 def test_slow_flights_warn_before_they_start():
     """No warning for the paper's example; a warning naming the cause for a structure whose
-    top mode holds the explicit method (EI 1e12 N m^2, 8 modes), none for Radau there; and
-    one for a thrust misalignment of 1e6 rad/s over a 100 s burn whatever the method."""
+    top mode holds the explicit method (EI 1e12 N m^2, 8 modes) when DOP853 is asked for,
+    none for Radau or auto (which goes over to Radau where the step is held by stability);
+    and one for a thrust misalignment of 1e6 rad/s over a 100 s burn whatever the method."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         warn_if_slow(sf.assemble(sf.paper_case()), sf.paper_case().solver)
@@ -139,10 +142,11 @@ def test_slow_flights_warn_before_they_start():
         stiff = stiff.with_changes(**{f"sections.{j}.bending_stiffness": 1e12})
     model = sf.assemble(stiff)
     with pytest.warns(SlowFlightWarning, match="top structural mode.*Radau"):
-        warn_if_slow(model, stiff.solver)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        warn_if_slow(model, stiff.solver.model_copy(update={"method": "Radau"}))
+        warn_if_slow(model, stiff.solver.model_copy(update={"method": "DOP853"}))
+    for method in ("Radau", "auto"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            warn_if_slow(model, stiff.solver.model_copy(update={"method": method}))
     wobble = sf.paper_case(0).with_changes(
         **{
             "thrust.misalignment_amplitude_deg": 0.5,

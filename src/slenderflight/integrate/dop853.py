@@ -44,6 +44,11 @@ SAFETY = 0.9
 MIN_FACTOR = 0.2
 MAX_FACTOR = 10.0
 ERROR_EXPONENT = -1.0 / 8.0
+#: Hairer's stiffness test (HNW II, Sec. IV.2; the DOP853 code's): h * lambda estimated from
+#: the last two stages; the step is stability-limited when it exceeds 6.1
+STIFF_H_LAMBDA = 6.1
+#: consecutive non-stiff tests that reset the count, as in the DOP853 code
+NON_STIFF_RESET = 6
 
 
 @njit(cache=True)
@@ -146,9 +151,16 @@ def integrate_segment(
     offset,
     max_steps,
     region,
+    stiff_after=0,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event, the joint held in
     ``region``'s law (:func:`slenderflight.joint.joint_moment`).
+
+    With ``stiff_after > 0`` Hairer's stiffness test runs after every accepted step
+    (``h * |lambda| ~ h |f(y_new) - f(y_12)| / |y_new - y_12|`` above 6.1, the stability
+    limit of the method); after ``stiff_after`` stiff tests in a row (six non-stiff ones
+    reset the count) the kernel returns with code 3 at the end of that step: the step is
+    held by stability, not accuracy, and an implicit method will do better.
 
     ``samples`` is the flight's sample grid and ``out_y`` its preallocated rows; the samples
     after ``t0`` are written from row ``k_sample`` on (the first grid time after ``t0``).
@@ -177,6 +189,8 @@ def integrate_segment(
         n_rhs += 1
     g_old = event_values(y, p, limits, levels, offset)
     steps = 0
+    stiff_count = 0
+    non_stiff = 0
     while t < t_bound:
         steps += 1
         if steps > max_steps:
@@ -205,6 +219,19 @@ def integrate_segment(
                 break
             h = h_step * max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT)
             rejected = True
+        if stiff_after > 0:  # work still holds the last stage's state (y_12)
+            num = 0.0
+            den = 0.0
+            for i in range(n):
+                num += (ks[N_STAGES, i] - ks[N_STAGES - 1, i]) ** 2
+                den += (y_new[i] - work[i]) ** 2
+            if den > 0.0 and h_step * math.sqrt(num / den) > STIFF_H_LAMBDA:
+                stiff_count += 1
+                non_stiff = 0
+            else:
+                non_stiff += 1
+                if non_stiff == NON_STIFF_RESET:
+                    stiff_count = 0
         g_new = event_values(y_new, p, limits, levels, offset)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         crossing = any_crossed(g_old, g_new, direction) or may_graze(
@@ -244,4 +271,6 @@ def integrate_segment(
         y = y_new
         f = ks[N_STAGES].copy()
         g_old = g_new
+        if stiff_after > 0 and stiff_count >= stiff_after and t < t_bound:
+            return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 3, h
     return k_sample, n_apo, apo_t, apo_y, -1, t, y, n_rhs, 0, h

@@ -36,8 +36,16 @@ from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, ra
 from slenderflight.integrate.common import MAX_APOGEES
 from slenderflight.joint import region_of, watch_into
 
-# methods
-DOP853, RADAU = 0, 1
+# methods; AUTO flies DOP853 and goes over to Radau for the rest of a segment where DOP853's
+# step is held by stability (its stiffness test), back to DOP853 at the next restart
+DOP853, RADAU, AUTO = 0, 1, 2
+#: AUTO's state within a segment
+EXPLICIT, TRIAL, IMPLICIT, EXPLICIT_ONLY = 0, 1, 2, 3
+#: stiff tests in a row after which AUTO tries Radau (the DOP853 code's 15)
+STIFF_AFTER = 15
+#: Radau's trial: its steps, and how much faster per evaluation it must cover flight time
+TRIAL_STEPS = 100
+TRIAL_GAIN = 2.0
 # event kinds in the event arrays
 EV_APOGEE, EV_CONTACT, EV_BURNOUT, EV_IMPACT, EV_LIMIT, EV_END, EV_FAILED = range(7)
 # what fly returns
@@ -72,6 +80,12 @@ def _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y):
     return n_ev + 1
 
 
+@njit(cache=True)
+def _out(code, t, y, thrust_on, region, n_switches, h, k_sample, n_ev, n_rhs, mode, n_implicit):
+    """What :func:`fly` returns (one place for the tuple)."""
+    return code, t, y, thrust_on, region, n_switches, h, k_sample, n_ev, n_rhs, mode, n_implicit
+
+
 @njit(cache=True, nogil=True)
 def fly(
     method,
@@ -98,17 +112,27 @@ def fly(
     n_ev,
     max_steps,
     max_evaluations,
+    mode,
 ):
     """Fly from ``(t, y)`` until the flight ends or a pause; see the module docstring.
 
-    ``thrust_on`` (1.0 or 0.0), ``region``, ``n_switches`` and ``first_step`` (0: the
-    kernel's own initial step) are the state between segments. Samples go into ``out_y``
-    from row ``k_sample`` on; events into ``ev_*`` from index ``n_ev`` on.
+    ``thrust_on`` (1.0 or 0.0), ``region``, ``n_switches``, ``first_step`` (0: the
+    kernel's own initial step) and ``mode`` (with AUTO: EXPLICIT, IMPLICIT or
+    EXPLICIT_ONLY for the current segment; 0 otherwise) are the state between segments.
+    Samples go into ``out_y`` from row ``k_sample`` on; events into ``ev_*`` from index
+    ``n_ev`` on.
+
+    With AUTO each segment starts with DOP853 and its stiffness test. When the test says
+    the step is held by stability, Radau flies a trial of ``TRIAL_STEPS`` steps; if it
+    covers flight time at least ``TRIAL_GAIN`` times faster per evaluation than DOP853 did
+    in the segment so far, Radau flies the rest of the segment (IMPLICIT), else DOP853 does,
+    without the test (EXPLICIT_ONLY). Every restart (a contact, burn-out) starts afresh.
 
     Returns ``(code, t, y, thrust_on, region, n_switches, first_step, k_sample, n_ev,
-    n_rhs)``: ``code`` is PAUSED or EVENTS_FULL (call again with the returned state) or how
-    the flight ended (IMPACT, LIMIT, MAX_TIME, MAX_SWITCHES, FAILED); ``n_rhs`` counts the
-    evaluations of this call.
+    n_rhs, mode, n_implicit)``: ``code`` is PAUSED or EVENTS_FULL (call again with the
+    returned state) or how the flight ended (IMPACT, LIMIT, MAX_TIME, MAX_SWITCHES,
+    FAILED); ``n_rhs`` counts the evaluations of this call, ``n_implicit`` the segments
+    this call handed to Radau after a trial.
     """
     offset = p.joint_offset
     half_width = p.joint_half_width
@@ -116,10 +140,17 @@ def fly(
     directions = np.empty(2)
     nexts = np.empty(2, dtype=np.int64)
     n_rhs = 0
+    n_implicit = 0
+    if mode == TRIAL:  # a trial is not resumed: the segment starts afresh
+        mode = EXPLICIT
+    seg_t0, seg_rhs0, trial_t0, trial_rhs0, explicit_rate = t, 0, t, 0, 0.0
     while True:
-        if n_ev + EVENTS_PER_SEGMENT > ev_t.size:
-            return (
-                EVENTS_FULL,
+        if n_ev + EVENTS_PER_SEGMENT > ev_t.size or (n_rhs >= max_evaluations and mode != TRIAL):
+            if mode == TRIAL:
+                mode = EXPLICIT
+            code = EVENTS_FULL if n_ev + EVENTS_PER_SEGMENT > ev_t.size else PAUSED
+            return _out(
+                code,
                 t,
                 y,
                 thrust_on,
@@ -129,11 +160,12 @@ def fly(
                 k_sample,
                 n_ev,
                 n_rhs,
+                mode,
+                n_implicit,
             )
-        if n_rhs >= max_evaluations:
-            return (PAUSED, t, y, thrust_on, region, n_switches, first_step, k_sample, n_ev, n_rhs)
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
         n_watch = watch_into(region, half_width, levels, directions, nexts)
+        implicit = method == RADAU or (method == AUTO and (mode == TRIAL or mode == IMPLICIT))
         args = (
             t,
             y,
@@ -150,13 +182,14 @@ def fly(
             levels[:n_watch].copy(),
             directions[:n_watch].copy(),
             offset,
-            max_steps,
+            TRIAL_STEPS if mode == TRIAL else max_steps,
             region,
         )
-        if method == RADAU:
+        if implicit:
             res = radau.integrate_segment(*args)
         else:
-            res = dop853.integrate_segment(*args)
+            stiff_after = STIFF_AFTER if (method == AUTO and mode == EXPLICIT) else 0
+            res = dop853.integrate_segment(*args, stiff_after)
         k_sample, n_apo, apo_t, apo_y, event, t_end, y_end, seg_rhs, code, last_h = res
         n_rhs += seg_rhs
         for a in range(n_apo):
@@ -167,22 +200,93 @@ def fly(
         y = y_end.copy()
         if code == 1:
             n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_FAILED, region, y)
-            return (FAILED, t, y, thrust_on, region, n_switches, last_h, k_sample, n_ev, n_rhs)
+            return _out(
+                FAILED,
+                t,
+                y,
+                thrust_on,
+                region,
+                n_switches,
+                last_h,
+                k_sample,
+                n_ev,
+                n_rhs,
+                mode,
+                n_implicit,
+            )
+        if code == 3:  # DOP853 held by stability: try Radau on the rest of the segment
+            explicit_rate = (t - seg_t0) / max(n_rhs - seg_rhs0, 1)
+            mode = TRIAL
+            trial_t0, trial_rhs0 = t, n_rhs
+            first_step = 0.0
+            continue
         if code == 2:
-            return (PAUSED, t, y, thrust_on, region, n_switches, last_h, k_sample, n_ev, n_rhs)
+            if mode == TRIAL:  # the trial's steps are done: keep the faster method
+                implicit_rate = (t - trial_t0) / max(n_rhs - trial_rhs0, 1)
+                if implicit_rate >= TRIAL_GAIN * explicit_rate:
+                    mode = IMPLICIT
+                    n_implicit += 1
+                    first_step = last_h
+                else:
+                    mode = EXPLICIT_ONLY
+                    first_step = 0.0
+                continue
+            return _out(
+                PAUSED,
+                t,
+                y,
+                thrust_on,
+                region,
+                n_switches,
+                last_h,
+                k_sample,
+                n_ev,
+                n_rhs,
+                mode,
+                n_implicit,
+            )
         if event == GROUND:
             n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_IMPACT, region, y)
-            return (IMPACT, t, y, thrust_on, region, n_switches, last_h, k_sample, n_ev, n_rhs)
+            return _out(
+                IMPACT,
+                t,
+                y,
+                thrust_on,
+                region,
+                n_switches,
+                last_h,
+                k_sample,
+                n_ev,
+                n_rhs,
+                mode,
+                n_implicit,
+            )
         if event == VALIDITY:
             n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_LIMIT, region, y)
-            return (LIMIT, t, y, thrust_on, region, n_switches, last_h, k_sample, n_ev, n_rhs)
+            return _out(
+                LIMIT,
+                t,
+                y,
+                thrust_on,
+                region,
+                n_switches,
+                last_h,
+                k_sample,
+                n_ev,
+                n_rhs,
+                mode,
+                n_implicit,
+            )
+        # a restart: a contact or burn-out; the next segment starts with DOP853 again
+        mode = EXPLICIT
+        seg_t0, seg_rhs0 = t, n_rhs
         if event >= FIRST_BOUNDARY:
             region = nexts[event - FIRST_BOUNDARY]
             n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_CONTACT, region, y)
             first_step = restart_step(t_bound - t)
             n_switches += 1
             if n_switches > max_switches:
-                return (
+                return _out(
                     MAX_SWITCHES,
                     t,
                     y,
@@ -193,6 +297,8 @@ def fly(
                     k_sample,
                     n_ev,
                     n_rhs,
+                    mode,
+                    n_implicit,
                 )
             continue
         # reached t_bound
@@ -203,4 +309,17 @@ def fly(
             first_step = restart_step(t_max - t)
             continue
         n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y)
-        return (MAX_TIME, t, y, thrust_on, region, n_switches, last_h, k_sample, n_ev, n_rhs)
+        return _out(
+            MAX_TIME,
+            t,
+            y,
+            thrust_on,
+            region,
+            n_switches,
+            last_h,
+            k_sample,
+            n_ev,
+            n_rhs,
+            mode,
+            n_implicit,
+        )
