@@ -35,9 +35,44 @@ def density_table(aero: Aerodynamics) -> tuple[np.ndarray, np.ndarray, float]:
     return altitude, density, float(scale_height)
 
 
-@njit(cache=True)
-def density_at(altitude, table_altitude, table_density, scale_height):  # noqa: D103
-    top = table_altitude[-1]
+@njit(cache=True, inline="always")
+def density_at(altitude, table_altitude, table_density, scale_height):
+    """Density [kg/m^3] at ``altitude`` [m]: the table interpolated linearly (the table's
+    end values outside it), or the exponential continuation above an ISA table.
+
+    The same arithmetic as ``np.interp`` (bit-identical results, NaN for a NaN altitude), but
+    the interval is found from the table's mean spacing and corrected by a step or two,
+    exact for any increasing table; ``np.interp`` in Numba allocated and searched, and cost
+    about six times as much. Inlined into the right-hand side.
+    """
+    n = table_altitude.size
+    top = table_altitude[n - 1]
     if altitude > top and scale_height < np.inf:
-        return table_density[-1] * math.exp(-(altitude - top) / scale_height)
-    return np.interp(altitude, table_altitude, table_density)
+        return table_density[n - 1] * math.exp(-(altitude - top) / scale_height)
+    if altitude != altitude:  # NaN
+        return altitude
+    bottom = table_altitude[0]
+    if n == 1 or altitude < bottom:
+        return table_density[0]
+    if altitude >= top:
+        return table_density[n - 1]
+    # table_altitude[j] <= altitude < table_altitude[j + 1], 0 <= j <= n - 2
+    j = int((altitude - bottom) * ((n - 1) / (top - bottom)))
+    j = min(max(j, 0), n - 2)
+    while j > 0 and table_altitude[j] > altitude:
+        j -= 1
+    while j < n - 2 and table_altitude[j + 1] <= altitude:
+        j += 1
+    x0 = table_altitude[j]
+    y0 = table_density[j]
+    if x0 == altitude:
+        return y0
+    x1 = table_altitude[j + 1]
+    y1 = table_density[j + 1]
+    slope = (y1 - y0) / (x1 - x0)
+    value = slope * (altitude - x0) + y0
+    if np.isnan(value):  # as np.interp: try from the other end of the interval
+        value = slope * (altitude - x1) + y1
+        if np.isnan(value) and y0 == y1:
+            value = y0
+    return value

@@ -14,10 +14,17 @@ forward one, and ``u_j = sum_i phi_ji(x) eta_ji``.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at
 from slenderflight.joint import joint_energy, joint_moment
+
+#: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
+#: ``n_modes``): the size of :func:`rhs_into`'s stack scratch.
+MAX_DOF = 20
 
 
 @njit(cache=True)
@@ -35,13 +42,29 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
     p : ModelArrays
         Assembled model.
     """
-    n0 = p.n_modes[0]
-    nd = 4 + n0 + p.n_modes[1]
-    q = y[:nd]
-    qd = y[nd:]
+    nd = 4 + p.n_modes[0] + p.n_modes[1]
     # the state's dtype: float, or complex for the complex-step linearisation
     mass = np.zeros((nd, nd), dtype=y.dtype)
     f = np.zeros(nd, dtype=y.dtype)
+    _fill(t, y, thrust_on, p, mass, f)
+    return mass, f
+
+
+@njit(cache=True, inline="always")
+def _fill(t, y, thrust_on, p, mass, f):
+    """Write ``M(q)`` into ``mass`` and add ``f`` to ``f`` (zero on entry). Only the lower
+    triangle of ``mass`` must be zero on entry; every entry of it that is not structurally
+    zero is assigned.
+
+    Inlined into its callers (at Numba IR level): a call that passes the
+    :class:`~slenderflight.assembly.ModelArrays` copies the whole tuple and, in a function
+    compiled with reference counting, costs an atomic increment and decrement for each of
+    its ~30 arrays (see ``docs/performance.md``, "Right-hand side cost").
+    """
+    n0 = p.n_modes[0]
+    nd = f.size
+    q = y[:nd]
+    qd = y[nd:]
     vx = qd[0]
     vy = qd[1]
     g = p.gravity
@@ -164,7 +187,6 @@ def mass_matrix_and_forces(t, y, thrust_on, p):
         f[2] += sg * p.length[0] * force * np.sin(rel) - u_tip * force * np.cos(rel)
         for i in range(n0):
             f[4 + i] += p.tip_phi[0, i] * force * np.sin(rel)
-    return mass, f
 
 
 @njit(cache=True)
@@ -178,6 +200,12 @@ def solve_mass(mass, f):
     matrices here (at most a few tens of rows) this loop is several times faster than a
     LAPACK call through ``np.linalg.solve``, whose copies and checks dominate at this size.
     """
+    return _cholesky_solve(mass, f)
+
+
+@njit(cache=True, inline="always")
+def _cholesky_solve(mass, f):
+    """:func:`solve_mass`, inlined into :func:`rhs_into`."""
     n = f.size
     for j in range(n):
         d = mass[j, j]
@@ -203,15 +231,75 @@ def solve_mass(mass, f):
     return f
 
 
-@njit(cache=True)
+@intrinsic
+def _stack_scratch(typingctx, like):
+    """A C-contiguous 1-D array of ``MAX_DOF * (MAX_DOF + 1)`` elements of ``like``'s dtype
+    in the stack frame of the calling function, uninitialised, with no reference count."""
+    n = MAX_DOF * (MAX_DOF + 1)
+    arrty = types.Array(like.dtype, 1, "C")
+
+    def codegen(context, builder, signature, args):
+        data = cgutils.alloca_once(builder, context.get_data_type(like.dtype), size=n)
+        ary = context.make_array(arrty)(context, builder)
+        itemsize = context.get_abi_sizeof(context.get_data_type(like.dtype))
+        intp = context.get_value_type(types.intp)
+        context.populate_array(
+            ary,
+            data=data,
+            shape=[ir.Constant(intp, n)],
+            strides=[ir.Constant(intp, itemsize)],
+            itemsize=ir.Constant(intp, itemsize),
+            meminfo=None,
+        )
+        return ary._getvalue()
+
+    return arrty(like), codegen
+
+
+@intrinsic
+def _new_reference(typingctx, ary):
+    """Count one more reference to ``ary`` (what a caller owns in a returned array), done by
+    hand because :func:`rhs_into` is compiled without Numba's reference counting."""
+    if not isinstance(ary, types.Array):
+        return None
+
+    def codegen(context, builder, signature, args):
+        meminfo = context.make_array(ary)(context, builder, value=args[0]).meminfo
+        with builder.if_then(cgutils.is_not_null(builder, meminfo), likely=True):
+            refct = builder.bitcast(meminfo, ir.IntType(64).as_pointer())
+            builder.atomic_rmw("add", refct, ir.Constant(ir.IntType(64), 1), "monotonic")
+        return context.get_dummy_value()
+
+    return types.none(ary), codegen
+
+
+@njit(cache=True, _nrt=False)
 def rhs_into(t, y, thrust_on, p, out):
-    """:func:`rhs` written into ``out`` (the integrators' stage rows; no allocation)."""
-    mass, f = mass_matrix_and_forces(t, y, thrust_on, p)
-    nd = f.size
-    solve_mass(mass, f)
+    """:func:`rhs` written into ``out`` (the integrators' stage rows; no allocation).
+
+    Compiled without Numba's reference counting (``_nrt=False``, a private Numba option):
+    with it, every call cost an atomic increment and decrement for each of the ~30 arrays
+    of the model and the state, half or more of the whole call at up to 3 modes. So nothing
+    here may allocate; ``M`` and ``f`` live in this function's stack frame, and the one
+    reference a caller owns in the returned ``out`` is counted by hand. Functions it calls
+    are compiled the same way (only :func:`~slenderflight.joint.joint_moment`, scalars).
+    """
+    nd = 4 + p.n_modes[0] + p.n_modes[1]
+    if nd > MAX_DOF:
+        raise ValueError("rhs_into: more than MAX_DOF generalised coordinates")
+    scratch = _stack_scratch(y)
+    mass = scratch[: nd * nd].reshape((nd, nd))
+    f = scratch[nd * nd : nd * nd + nd]
+    for i in range(nd):
+        f[i] = 0.0
+        for k in range(i + 1):
+            mass[i, k] = 0.0
+    _fill(t, y, thrust_on, p, mass, f)
+    _cholesky_solve(mass, f)
     for i in range(nd):
         out[i] = y[nd + i]
         out[nd + i] = f[i]
+    _new_reference(out)
     return out
 
 
