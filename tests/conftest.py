@@ -120,7 +120,15 @@ def structural_frequencies(model: sf.Model) -> np.ndarray:
 
 # Numerically sensitive tests: also run against the oldest allowed versions by .ci/run
 # (``pytest -m numerics`` in a venv installed with .ci/constraints-oldest.txt).
-NUMERICS_PATHS = ("verification", "reproduce", "unit/test_edge_cases.py", "unit/test_sweep.py")
+NUMERICS_PATHS = (
+    "verification",
+    "reproduce",
+    "regression",
+    "unit/test_edge_cases.py",
+    "unit/test_sweep.py",
+    "unit/test_batch.py",
+    "unit/test_flight_budget.py",
+)
 
 
 def pytest_configure(config):
