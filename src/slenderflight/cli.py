@@ -130,7 +130,7 @@ def kernels_compiled(case) -> bool:
 
 def _compile_notice(case) -> None:
     if not kernels_compiled(case):
-        print("compiling the flight kernels (first run only, about 30 s)", file=sys.stderr)
+        print("compiling the flight kernels (first run only, about a minute)", file=sys.stderr)
 
 
 def _output_set(directory, command: str):

@@ -327,7 +327,7 @@ def test_compile_notice(case, capsys, monkeypatch):
     monkeypatch.setattr("slenderflight.cli.kernels_compiled", lambda case: False)
     assert main(["run", case, "--json"]) == 0
     err = capsys.readouterr().err
-    assert err.count("compiling the flight kernels (first run only, about 30 s)\n") == 1
+    assert err.count("compiling the flight kernels (first run only, about a minute)\n") == 1
 
 
 _KILLED_RUN = textwrap.dedent(

@@ -170,3 +170,31 @@ def test_auto_keeps_dop853_where_it_is_not_held_by_stability():
     assert auto.n_rhs < 1.05 * explicit.n_rhs
     rel = abs(auto.summary()["range_m"] / explicit.summary()["range_m"] - 1.0)
     assert rel < 1e-8, rel
+
+
+@pytest.mark.parametrize("name", ["printed", "table6-10deg", "table7-m0.8", "rigid-stiff"])
+def test_the_default_method_on_the_paper_mix_short_spans(name):
+    """The four flights of ``benchmarks/paper_mix.py`` over their first 0.3 s, the default
+    method against DOP853 at rtol 1e-11: the same contacts (count and, per contact, time to
+    1e-5 s), and the joint's position to 1e-6 m and the pitch angles to 1e-6 rad (the
+    requested rtol 1e-7 on states of order 10-100 m and 1 rad, with the contacts' growth of
+    errors; the observed differences are below 2e-7)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "paper_mix", Path(__file__).parents[2] / "benchmarks" / "paper_mix.py"
+    )
+    mix = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mix)
+    model = sf.assemble(mix.mix_case(name))
+    ours = sf.simulate(model, max_time=0.3)
+    ref = sf.simulate(model, max_time=0.3, method="DOP853", rtol=1e-11, atol=1e-13)
+    t_ours = [e.t for e in ours.events if e.kind == "contact"]
+    t_ref = [e.t for e in ref.events if e.kind == "contact"]
+    assert len(t_ours) == len(t_ref)
+    if t_ref:
+        assert np.max(np.abs(np.subtract(t_ours, t_ref))) < 1e-5
+    end_ours, end_ref = ours.y[-1], ref.y[-1]
+    assert np.max(np.abs(end_ours[:2] - end_ref[:2])) < 1e-6
+    assert np.max(np.abs(end_ours[2:4] - end_ref[2:4])) < 1e-6
