@@ -42,7 +42,7 @@ def _energy_history(rtol: float, method: str) -> np.ndarray:
     return np.array([mechanical_energy(y, model.arrays) for y in traj.y])
 
 
-@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+@pytest.mark.parametrize("method", ["DOP853", "Radau", "auto"])
 def test_energy_conserved_to_tolerance(method):
     """Energy drift over 0.5 s with many dead-band crossings: < 1e-9 of the total at rtol 1e-10,
     and it shrinks with the tolerance (so it is integration error, not model error). Both
@@ -55,10 +55,11 @@ def test_energy_conserved_to_tolerance(method):
     assert drift_tight < drift_loose
 
 
-@pytest.mark.parametrize("method", ["DOP853", "Radau"])
+@pytest.mark.parametrize("method", ["DOP853", "Radau", "auto"])
 def test_ballistic_parabola(method):
-    """Vacuum, no thrust, flexible sections and freeplay: the closed-form parabola, with both
-    compiled methods (apogee and impact located on each method's own dense output)."""
+    """Vacuum, no thrust, flexible sections and freeplay: the closed-form parabola, with the
+    compiled methods and auto, the default (apogee and impact located on each method's own
+    dense output)."""
     v, gam = 120.0, math.radians(50.0)
     model = make_model(
         1,
