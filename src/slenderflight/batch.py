@@ -18,7 +18,6 @@ the batch (``raise_errors=True`` re-raises the first instead).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from typing import Any
@@ -27,14 +26,7 @@ from slenderflight.assembly import Model, assemble
 from slenderflight.case import Case
 from slenderflight.results import Trajectory
 from slenderflight.simulation import interrupt_flag, simulate
-
-
-def default_threads() -> int:
-    """One thread per available core."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+from slenderflight.sweep import default_workers
 
 
 def simulate_many(
@@ -55,7 +47,7 @@ def simulate_many(
     a flight that raised is its exception unless ``raise_errors``.
     """
     items = list(items)
-    threads = default_threads() if threads is None else int(threads)
+    threads = default_workers() if threads is None else int(threads)
     if threads < 1:
         raise ValueError(f"threads must be >= 1; got {threads}")
     for bad in ("progress", "cancel"):

@@ -246,6 +246,24 @@ def write_file_atomic(path: str | Path, data: bytes | str) -> Path:
     return path
 
 
+def _take_lock(path: Path, *, in_use: str, unwritable: str, symlink: str) -> int:
+    """Open ``path`` (never through a symlink) and take an exclusive ``flock`` on it without
+    waiting; returns the descriptor, held until closed. OutputError with the given messages
+    when another process holds it, it cannot be created, or it is a symlink."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise OutputError(symlink) from None
+        raise OutputError(f"{unwritable}: {describe_os_error(err)}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise OutputError(in_use) from None
+    return fd
+
+
 class OutputSet:
     """The files one command writes into one output directory, replaced as a set.
 
@@ -276,22 +294,12 @@ class OutputSet:
             raise OutputError(
                 f"cannot create output directory {d}: {describe_os_error(err)}"
             ) from None
-        try:
-            fd = os.open(d / LOCK, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o644)
-        except OSError as err:
-            if err.errno == errno.ELOOP:
-                raise OutputError(f"cannot use output directory {d}: {LOCK} is a symlink") from None
-            raise OutputError(
-                f"output directory {d} is not writable: {describe_os_error(err)}"
-            ) from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            raise OutputError(
-                f"output directory {d} is in use by another slenderflight process"
-            ) from None
-        self._lock_fd = fd
+        self._lock_fd = _take_lock(
+            d / LOCK,
+            in_use=f"output directory {d} is in use by another slenderflight process",
+            unwritable=f"output directory {d} is not writable",
+            symlink=f"cannot use output directory {d}: {LOCK} is a symlink",
+        )
         self._remove_stale_staging()
         for name in KNOWN_FILES.get(self.command, ()):
             target = d / name
@@ -499,23 +507,17 @@ class ReportDirectory:
             )
         try:
             self.parent.mkdir(parents=True, exist_ok=True)
-            fd = os.open(
-                self.parent / f"{self._prefix}lock",
-                os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC,
-                0o644,
-            )
         except OSError as err:
             raise OutputError(
                 f"cannot write beside report directory {t}: {describe_os_error(err)}"
             ) from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            os.close(fd)
-            raise OutputError(
-                f"report directory {t} is in use by another slenderflight process"
-            ) from None
-        self._lock_fd = fd
+        beside = f"cannot write beside report directory {t}"
+        self._lock_fd = _take_lock(
+            self.parent / f"{self._prefix}lock",
+            in_use=f"report directory {t} is in use by another slenderflight process",
+            unwritable=beside,
+            symlink=f"{beside}: its lock file is a symlink",
+        )
         for entry in os.scandir(self.parent):  # what a killed run left (we hold the lock)
             if entry.name.startswith(self._prefix) and entry.is_dir(follow_symlinks=False):
                 shutil.rmtree(entry.path, ignore_errors=True)

@@ -144,25 +144,18 @@ def fly(
     if mode == TRIAL:  # a trial is not resumed: the segment starts afresh
         mode = EXPLICIT
     seg_t0, seg_rhs0, trial_t0, trial_rhs0, explicit_rate = t, 0, t, 0, 0.0
-    while True:
-        if n_ev + EVENTS_PER_SEGMENT > ev_t.size or (n_rhs >= max_evaluations and mode != TRIAL):
+    code = RUNNING
+    h_out = first_step  # the first step of the call that resumes
+    while code == RUNNING:
+        if n_ev + EVENTS_PER_SEGMENT > ev_t.size:
+            code = EVENTS_FULL
+        elif n_rhs >= max_evaluations and mode != TRIAL:
+            code = PAUSED
+        if code != RUNNING:
             if mode == TRIAL:
                 mode = EXPLICIT
-            code = EVENTS_FULL if n_ev + EVENTS_PER_SEGMENT > ev_t.size else PAUSED
-            return _out(
-                code,
-                t,
-                y,
-                thrust_on,
-                region,
-                n_switches,
-                first_step,
-                k_sample,
-                n_ev,
-                n_rhs,
-                mode,
-                n_implicit,
-            )
+            h_out = first_step
+            break
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
         n_watch = watch_into(region, half_width, levels, directions, nexts)
         implicit = method == RADAU or (method == AUTO and (mode == TRIAL or mode == IMPLICIT))
@@ -190,7 +183,7 @@ def fly(
         else:
             stiff_after = STIFF_AFTER if (method == AUTO and mode == EXPLICIT) else 0
             res = dop853.integrate_segment(*args, stiff_after)
-        k_sample, n_apo, apo_t, apo_y, event, t_end, y_end, seg_rhs, code, last_h = res
+        k_sample, n_apo, apo_t, apo_y, event, t_end, y_end, seg_rhs, seg_code, last_h = res
         n_rhs += seg_rhs
         for a in range(n_apo):
             n_ev = _record(
@@ -198,128 +191,49 @@ def fly(
             )
         t = t_end
         y = y_end.copy()
-        if code == 1:
+        h_out = last_h
+        if seg_code == 1:
             n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_FAILED, region, y)
-            return _out(
-                FAILED,
-                t,
-                y,
-                thrust_on,
-                region,
-                n_switches,
-                last_h,
-                k_sample,
-                n_ev,
-                n_rhs,
-                mode,
-                n_implicit,
-            )
-        if code == 3:  # DOP853 held by stability: try Radau on the rest of the segment
+            code = FAILED
+        elif seg_code == 3:  # DOP853 held by stability: try Radau on the rest of the segment
             explicit_rate = (t - seg_t0) / max(n_rhs - seg_rhs0, 1)
             mode = TRIAL
             trial_t0, trial_rhs0 = t, n_rhs
             first_step = 0.0
-            continue
-        if code == 2:
-            if mode == TRIAL:  # the trial's steps are done: keep the faster method
-                implicit_rate = (t - trial_t0) / max(n_rhs - trial_rhs0, 1)
-                if implicit_rate >= TRIAL_GAIN * explicit_rate:
-                    mode = IMPLICIT
-                    n_implicit += 1
-                    first_step = last_h
-                else:
-                    mode = EXPLICIT_ONLY
-                    first_step = 0.0
-                continue
-            return _out(
-                PAUSED,
-                t,
-                y,
-                thrust_on,
-                region,
-                n_switches,
-                last_h,
-                k_sample,
-                n_ev,
-                n_rhs,
-                mode,
-                n_implicit,
-            )
-        if event == GROUND:
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_IMPACT, region, y)
-            return _out(
-                IMPACT,
-                t,
-                y,
-                thrust_on,
-                region,
-                n_switches,
-                last_h,
-                k_sample,
-                n_ev,
-                n_rhs,
-                mode,
-                n_implicit,
-            )
-        if event == VALIDITY:
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_LIMIT, region, y)
-            return _out(
-                LIMIT,
-                t,
-                y,
-                thrust_on,
-                region,
-                n_switches,
-                last_h,
-                k_sample,
-                n_ev,
-                n_rhs,
-                mode,
-                n_implicit,
-            )
-        # a restart: a contact or burn-out; the next segment starts with DOP853 again
-        mode = EXPLICIT
-        seg_t0, seg_rhs0 = t, n_rhs
-        if event >= FIRST_BOUNDARY:
-            region = nexts[event - FIRST_BOUNDARY]
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_CONTACT, region, y)
-            first_step = restart_step(t_bound - t)
-            n_switches += 1
-            if n_switches > max_switches:
-                return _out(
-                    MAX_SWITCHES,
-                    t,
-                    y,
-                    thrust_on,
-                    region,
-                    n_switches,
-                    first_step,
-                    k_sample,
-                    n_ev,
-                    n_rhs,
-                    mode,
-                    n_implicit,
-                )
-            continue
-        # reached t_bound
-        if thrust_on > 0.0 and t_bound == burn and burn < t_max:
-            thrust_on = 0.0
-            region = joint_region(y, p)
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_BURNOUT, region, y)
-            first_step = restart_step(t_max - t)
-            continue
-        n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y)
-        return _out(
-            MAX_TIME,
-            t,
-            y,
-            thrust_on,
-            region,
-            n_switches,
-            last_h,
-            k_sample,
-            n_ev,
-            n_rhs,
-            mode,
-            n_implicit,
-        )
+        elif seg_code == 2 and mode == TRIAL:  # the trial is done: keep the faster method
+            implicit_rate = (t - trial_t0) / max(n_rhs - trial_rhs0, 1)
+            if implicit_rate >= TRIAL_GAIN * explicit_rate:
+                mode = IMPLICIT
+                n_implicit += 1
+                first_step = last_h
+            else:
+                mode = EXPLICIT_ONLY
+                first_step = 0.0
+        elif seg_code == 2:
+            code = PAUSED
+        elif event == GROUND or event == VALIDITY:
+            kind = EV_IMPACT if event == GROUND else EV_LIMIT
+            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y)
+            code = IMPACT if event == GROUND else LIMIT
+        else:  # a restart: a contact or burn-out; the next segment starts with DOP853 again
+            mode = EXPLICIT
+            seg_t0, seg_rhs0 = t, n_rhs
+            if event >= FIRST_BOUNDARY:
+                region = nexts[event - FIRST_BOUNDARY]
+                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_CONTACT, region, y)
+                first_step = restart_step(t_bound - t)
+                n_switches += 1
+                if n_switches > max_switches:
+                    code = MAX_SWITCHES
+                    h_out = first_step
+            elif thrust_on > 0.0 and t_bound == burn and burn < t_max:  # burn-out
+                thrust_on = 0.0
+                region = joint_region(y, p)
+                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_BURNOUT, region, y)
+                first_step = restart_step(t_max - t)
+            else:  # max_time
+                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y)
+                code = MAX_TIME
+    return _out(
+        code, t, y, thrust_on, region, n_switches, h_out, k_sample, n_ev, n_rhs, mode, n_implicit
+    )
