@@ -10,9 +10,17 @@ The flight is integrated as a sequence of smooth segments. A segment ends at
 * a validity limit (joint angle, angle of attack or tip deflection beyond the solver limits),
 * the maximum time.
 
-Samples are taken at the requested rate from the integrator's dense output and at every event;
-the apogee (vertical speed of the joint crossing zero downwards) is located as a non-terminal
-event, so the maximum height is exact rather than the largest sample.
+Each segment holds its joint region's law (``docs/model.md``, section 9). Samples are taken
+at the requested rate from the integrator's dense output and at every event; the apogee
+(vertical speed of the joint crossing zero downwards) is located as a non-terminal event, so
+the maximum height is exact rather than the largest sample.
+
+With the compiled back-end the whole sequence runs in one compiled call
+(:func:`slenderflight.integrate.flight.fly`, ``method`` auto, DOP853 or Radau); this module
+enters it again at its pauses, to report progress, honour Ctrl-C, ``cancel`` and
+``solver.max_wall_time``, and grow the event arrays, then turns its records into a
+:class:`~slenderflight.results.Trajectory`. The SciPy back-end runs the same segments from
+a Python loop (:func:`_fly_segments`), the independent reference.
 """
 
 from __future__ import annotations
