@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import slenderflight as sf
-from slenderflight.simulation import SlowFlightWarning, estimated_cost, warn_if_slow
+from slenderflight.cost import SlowFlightWarning, estimated_cost, warn_if_slow
 
 from conftest import make_model
 
