@@ -64,7 +64,9 @@ def test_wall_time_budget_is_validated_like_the_case():
 def test_ctrl_c_stops_a_compiled_flight_and_keeps_what_it_computed(method):
     """SIGINT raised at the first progress report (a pause of the kernel) stops the flight
     with INTERRUPTED; the samples kept are the uninterrupted flight's; the default SIGINT
-    handler is back afterwards."""
+    handler is back afterwards. The test installs Python's default handler first: a process
+    started in the background by a non-interactive shell (as CI may be) inherits SIGINT
+    ignored, and simulate leaves a handler that is not Python's default alone."""
     model = _chattering()
     full = sf.simulate(model, max_time=100.0, method=method)
     calls = []
@@ -74,13 +76,18 @@ def test_ctrl_c_stops_a_compiled_flight_and_keeps_what_it_computed(method):
         if len(calls) == 1:
             signal.raise_signal(signal.SIGINT)
 
-    cut = sf.simulate(model, max_time=100.0, method=method, progress=progress)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        cut = sf.simulate(model, max_time=100.0, method=method, progress=progress)
+        restored = signal.getsignal(signal.SIGINT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert restored is signal.default_int_handler
     assert cut.status is sf.Status.INTERRUPTED, cut.message
     assert "kept" in cut.message
     assert cut.t[-1] <= calls[0] + 1e-12 < full.t[-1]
     common = np.isin(cut.t, full.t)
     np.testing.assert_array_equal(cut.y[common], full.y[np.isin(full.t, cut.t[common])])
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
 def test_flight_to_impact_does_not_depend_on_the_grid_past_impact():
