@@ -1,4 +1,4 @@
-"""Command line: ``slenderflight run | modes | stability | reproduce | example``.
+"""Command line: ``slenderflight run | modes | stability | reproduce | study | example``.
 
 Presentation only: parsing, progress, printing and files; the work is in the library.
 """
@@ -18,6 +18,8 @@ from slenderflight.io import CaseError, case_to_toml, load_case
 from slenderflight.paper_case import paper_case
 
 DEFAULT_OUTPUT = "slenderflight-out"
+#: slenderflight.study.run.EXECUTORS (not imported here: it loads pyarrow).
+STUDY_EXECUTORS = ("serial", "threads", "processes", "dask")
 
 #: Exit statuses (README, "Statuses, exit codes and errors").
 EXIT_OK = 0  # the work is done; a flight ended at ground impact or at solver.max_time
@@ -402,6 +404,56 @@ def cmd_reproduce(args) -> int:
     return 0
 
 
+def cmd_study(args) -> int:
+    """Fly a study's flights into a Parquet store, with a progress bar on stderr."""
+    from slenderflight.study import load_study, study
+
+    for option, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
+        if value is not None and value < 1:
+            raise UsageError(f"{option} must be >= 1; got {value}")
+    the_study = load_study(args.study)
+    bar = None
+
+    def progress(done: int, failed: int, total: int) -> None:
+        nonlocal bar
+        if bar is None:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                total=total, initial=done, unit="flight", file=sys.stderr, dynamic_ncols=True
+            )
+        bar.update(done - bar.n)
+        bar.set_postfix_str(f"failed {failed}")
+
+    try:
+        result = study(
+            the_study,
+            args.output,
+            workers=args.workers,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            dask_local=args.dask_local,
+            resume=args.resume,
+            progress=progress,
+        )
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    except KeyboardInterrupt:
+        raise Interrupted(
+            f"interrupted; the finished flights are kept in {args.output} "
+            "(--resume continues the study)"
+        ) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    table = result.table
+    counts = table["status"].value_counts().to_dict()
+    shown = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
+    print(f"{the_study.spec.name}: {len(table)} of {len(result.plan)} flights ({shown})")
+    print(f"wrote {args.output}/part-*.parquet and study.json")
+    return 0 if len(result.failed) == 0 else EXIT_STOPPED
+
+
 def cmd_example(args) -> int:
     """Write the built-in paper case as a TOML case file (temporary file, then rename)."""
     from slenderflight.output import check_file_target, package_version, write_file_atomic
@@ -468,6 +520,27 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=None, help="worker processes (default: one per core)"
     )
     rep.set_defaults(func=cmd_reproduce)
+
+    stu = sub.add_parser(
+        "study", help="fly a study (grid axes, Monte Carlo draws) into a Parquet store"
+    )
+    stu.add_argument("study", help="study file (TOML)")
+    stu.add_argument("-o", "--output", required=True, help="study directory (the store)")
+    stu.add_argument(
+        "--workers", type=int, default=None, help="threads or processes (default: one per core)"
+    )
+    stu.add_argument(
+        "--executor", choices=STUDY_EXECUTORS, default="threads", help="where flights run (threads)"
+    )
+    where = stu.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, help="a Dask scheduler's address")
+    where.add_argument(
+        "--dask-local", type=int, default=None, help="a Dask LocalCluster of N worker processes"
+    )
+    stu.add_argument(
+        "--resume", action="store_true", help="continue the study in -o: fly what is missing"
+    )
+    stu.set_defaults(func=cmd_study)
 
     example = sub.add_parser("example", help="write the paper's test case as a case file")
     example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")

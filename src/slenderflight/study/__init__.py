@@ -1,0 +1,28 @@
+"""Studies: grids and Monte Carlo draws over case fields, flown on an executor into a store.
+
+A study is data plus a verb: :func:`load_study` reads and validates a study file into a
+:class:`Study`, :class:`Plan` expands it into flights by index, :func:`study` flies them
+(serial, threads, processes or Dask) and appends each finished flight's row to the
+Parquet store in the output directory (:func:`read_table` reads it back).
+"""
+
+from slenderflight.study.plan import Flight, Plan, draw_values
+from slenderflight.study.run import EXECUTORS, StudyResult, fly_row, study
+from slenderflight.study.spec import Study, StudySpec, load_study, study_from_dict, study_from_toml
+from slenderflight.study.store import read_table
+
+__all__ = [
+    "EXECUTORS",
+    "Flight",
+    "Plan",
+    "Study",
+    "StudyResult",
+    "StudySpec",
+    "draw_values",
+    "fly_row",
+    "load_study",
+    "read_table",
+    "study",
+    "study_from_dict",
+    "study_from_toml",
+]

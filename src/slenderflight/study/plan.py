@@ -1,0 +1,130 @@
+"""A study's flights: each index, its grid position, its sample and its dotted-field values.
+
+The grid's dimensions are the ``cross`` axes in the study file's order, with every ``zip``
+axis moving together in one dimension (named by the first of them, at its place).
+Flight indices run row-major over the dimensions, the Monte Carlo sample innermost::
+
+    index = ((i0 * n1 + i1) * n2 + ...) * samples + sample
+
+A flight's draws come from ``np.random.SeedSequence(seed, spawn_key=(index,))`` (the
+``index``-th child that ``SeedSequence(seed).spawn`` would give), one value per
+``[[draws]]`` entry in the file's order: they depend on the master seed and the index only,
+never on the other flights, the worker count or the order flights run in.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.special import ndtr, ndtri
+
+from slenderflight.study.spec import Draw, StudySpec
+
+__all__ = ["Dimension", "Flight", "Plan", "draw_values"]
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One grid dimension: its name and, per field that moves along it, the values."""
+
+    name: str
+    coords: dict[str, list]
+
+    def __len__(self) -> int:
+        return len(next(iter(self.coords.values())))
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One flight of a study: ``values`` maps each varied dotted field to its value."""
+
+    index: int
+    grid: tuple[int, ...]
+    sample: int
+    values: dict[str, Any]
+
+
+def _draw(rng: np.random.Generator, draw: Draw) -> float:
+    if draw.distribution == "normal":
+        return float(rng.normal(draw.mean, draw.std))
+    if draw.distribution == "uniform":
+        return float(rng.uniform(draw.low, draw.high))
+    # truncated normal by the inverse CDF, in the lower tail for accuracy
+    a, b = (draw.low - draw.mean) / draw.std, (draw.high - draw.mean) / draw.std
+    sign = 1.0
+    if a > 0.0:
+        a, b, sign = -b, -a, -1.0
+    u = rng.uniform(ndtr(a), ndtr(b))
+    z = sign * float(ndtri(u))
+    return min(max(draw.mean + draw.std * z, draw.low), draw.high)
+
+
+def draw_values(spec: StudySpec, index: int) -> dict[str, float]:
+    """The Monte Carlo values of flight ``index`` (from the master seed and the index)."""
+    if not spec.draws:
+        return {}
+    rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(index,)))
+    return {draw.field: _draw(rng, draw) for draw in spec.draws}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The flights of a study, computed per index (nothing is held per flight)."""
+
+    spec: StudySpec
+    dims: tuple[Dimension, ...]
+
+    @classmethod
+    def of(cls, spec: StudySpec) -> Plan:
+        """The plan of ``spec``."""
+        dims: list[Dimension] = []
+        zipped: Dimension | None = None
+        for axis in spec.axes:
+            if axis.mode == "cross":
+                dims.append(Dimension(axis.field, {axis.field: axis.points}))
+            elif zipped is None:
+                zipped = Dimension(axis.field, {axis.field: axis.points})
+                dims.append(zipped)
+            else:
+                zipped.coords[axis.field] = axis.points
+        return cls(spec, tuple(dims))
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Points along each dimension."""
+        return tuple(len(d) for d in self.dims)
+
+    @property
+    def samples(self) -> int:
+        """Monte Carlo samples per grid point."""
+        return self.spec.samples
+
+    def __len__(self) -> int:
+        return math.prod(self.shape) * self.samples
+
+    def flight(self, index: int) -> Flight:
+        """Flight ``index`` (0 <= index < len(plan))."""
+        if not 0 <= index < len(self):
+            raise IndexError(f"flight index {index} out of range (the study has {len(self)})")
+        point, sample = divmod(index, self.samples)
+        grid = []
+        for n in reversed(self.shape):
+            point, i = divmod(point, n)
+            grid.append(i)
+        grid = tuple(reversed(grid))
+        values: dict[str, Any] = {}
+        for dim, i in zip(self.dims, grid, strict=True):
+            for field, points in dim.coords.items():
+                values[field] = points[i]
+        values.update(draw_values(self.spec, index))
+        return Flight(index, grid, sample, values)
+
+    def flights(self, skip: set[int] | frozenset[int] = frozenset()) -> Iterator[Flight]:
+        """Every flight in index order, but those in ``skip``."""
+        for index in range(len(self)):
+            if index not in skip:
+                yield self.flight(index)

@@ -1,0 +1,325 @@
+"""The study schema: a base case, grid axes and Monte Carlo draws over dotted case fields.
+
+A study file is TOML, validated like a case file (unknown keys, wrong types and
+out-of-range values are :class:`~slenderflight.case.CaseError` lines naming the dotted
+field and the line of its key)::
+
+    study_version = 1
+    name = "table7_map"
+    base = "paper"          # the built-in paper case ...
+    base_modes = 0          # ... with this many modes per section
+    # base_file = "case.toml"   # or a case file, relative to the study file
+    seed = 20261215         # master seed of the Monte Carlo draws
+    samples = 1             # Monte Carlo samples per grid point (needs [[draws]] if > 1)
+
+    [[axes]]
+    field = "initial.joint_angle_deg"
+    values = [-0.8, 0.0, 0.8]
+    [[axes]]
+    field = "initial.launch_angle_deg"
+    range = "10:50:20"      # start:stop:step, stop included when on the grid
+    mode = "cross"          # or "zip": the zip axes move together, one dimension
+
+    [[draws]]
+    field = "joint.stiffness"
+    distribution = "normal" # normal (mean, std), uniform (low, high), truncnormal (all four)
+    mean = 6e5
+    std = 3e4
+
+    [outputs]
+    summary = true
+    region_times = true
+
+Every axis value is checked against the base case when the study is loaded (a value the
+case schema refuses is an error naming ``axes.N.values.M``); a drawn value outside the
+case's bounds makes that flight's row status ``error``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from slenderflight.case import Case, CaseError, field_error, format_problems, problem_message
+from slenderflight.io import key_lines, load_case, read_case_text
+
+STUDY_VERSION = 1
+#: Largest number of flights a study expands to.
+MAX_FLIGHTS = 1_000_000
+#: Largest number of values of one axis and of Monte Carlo samples.
+MAX_AXIS_VALUES = 100_000
+
+__all__ = [
+    "MAX_FLIGHTS",
+    "STUDY_VERSION",
+    "Axis",
+    "Draw",
+    "Outputs",
+    "Study",
+    "StudySpec",
+    "base_case",
+    "load_study",
+    "parse_range",
+    "study_from_dict",
+    "study_from_toml",
+]
+
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+AxisValue = bool | int | FiniteFloat | str
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+
+
+def parse_range(text: str) -> list[float]:
+    """``"start:stop:step"`` -> the values, stop included when on the grid (ValueError)."""
+    usage = (
+        "range must be 'start:stop:step' with finite numbers, step > 0, stop >= start; "
+        f"got {text!r}"
+    )
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError(usage)
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError:
+        raise ValueError(usage) from None
+    if not all(math.isfinite(v) for v in (start, stop, step)) or step <= 0 or stop < start:
+        raise ValueError(usage)
+    ratio = (stop - start) / step
+    if not ratio < MAX_AXIS_VALUES:
+        raise ValueError(f"range {text!r} gives more than {MAX_AXIS_VALUES} values")
+    count = int(math.floor(ratio + 1e-9)) + 1
+    # start + i * step, rounded to 12 significant digits so that 0.1 steps read as written
+    return [float(f"{start + i * step:.12g}") for i in range(count)]
+
+
+class Axis(_Strict):
+    """One grid axis: a dotted case field and its values (a list or a range)."""
+
+    field: str = Field(min_length=1, description="dotted case field, e.g. initial.speed")
+    values: list[AxisValue] | None = Field(default=None, min_length=1, max_length=MAX_AXIS_VALUES)
+    range: str | None = Field(default=None, description="start:stop:step")
+    mode: Literal["cross", "zip"] = "cross"
+
+    @model_validator(mode="after")
+    def _one_source(self) -> Axis:
+        if (self.values is None) == (self.range is None):
+            raise field_error("values", "give exactly one of values = [...] or range = 'a:b:c'")
+        if self.range is not None:
+            try:
+                parse_range(self.range)
+            except ValueError as err:
+                raise field_error("range", str(err)) from None
+        return self
+
+    @property
+    def points(self) -> list:
+        """The axis values, in order."""
+        return list(self.values) if self.values is not None else parse_range(self.range)
+
+
+class Draw(_Strict):
+    """One Monte Carlo draw of a dotted (numeric) case field."""
+
+    field: str = Field(min_length=1)
+    distribution: Literal["normal", "uniform", "truncnormal"]
+    mean: FiniteFloat | None = None
+    std: FiniteFloat | None = Field(default=None, gt=0.0)
+    low: FiniteFloat | None = None
+    high: FiniteFloat | None = None
+
+    @model_validator(mode="after")
+    def _parameters(self) -> Draw:
+        need = {
+            "normal": ("mean", "std"),
+            "uniform": ("low", "high"),
+            "truncnormal": ("mean", "std", "low", "high"),
+        }[self.distribution]
+        for name in ("mean", "std", "low", "high"):
+            given = getattr(self, name) is not None
+            if name in need and not given:
+                raise field_error(name, f"the {self.distribution} distribution needs {name}")
+            if name not in need and given:
+                raise field_error(
+                    name, f"the {self.distribution} distribution takes only {', '.join(need)}"
+                )
+        if self.low is not None and self.high is not None and not self.high > self.low:
+            raise field_error("high", f"high must be greater than low ({self.low!r})")
+        return self
+
+
+class Outputs(_Strict):
+    """What each flight's row keeps besides its inputs, status and timings."""
+
+    summary: bool = True
+    region_times: bool = True
+
+
+class StudySpec(_Strict):
+    """A validated study: the base case, axes, draws, seed and outputs."""
+
+    study_version: int = STUDY_VERSION
+    name: str = Field(default="study", max_length=200)
+    base: Literal["paper"] | None = None
+    base_modes: int | None = Field(default=None, ge=0, le=8)
+    base_file: str | None = None
+    seed: int = Field(default=0, ge=0, lt=2**63)
+    samples: int = Field(default=1, ge=1, le=MAX_AXIS_VALUES)
+    axes: list[Axis] = Field(default_factory=list)
+    draws: list[Draw] = Field(default_factory=list)
+    outputs: Outputs = Outputs()
+
+    @model_validator(mode="after")
+    def _check(self) -> StudySpec:
+        if self.study_version != STUDY_VERSION:
+            raise field_error("study_version", "this version reads study_version = 1")
+        if (self.base is None) == (self.base_file is None):
+            raise field_error("base", "give exactly one of base = 'paper' or base_file = '...'")
+        if self.base_modes is not None and self.base is None:
+            raise field_error("base_modes", "base_modes goes with base = 'paper'")
+        seen: dict[str, str] = {}
+        for kind, items in (("axes", self.axes), ("draws", self.draws)):
+            for i, item in enumerate(items):
+                if item.field in seen:
+                    raise field_error(
+                        f"{kind}.{i}.field",
+                        f"{item.field!r} is already varied by {seen[item.field]}",
+                    )
+                seen[item.field] = f"{kind}.{i}"
+        zipped = [a for a in self.axes if a.mode == "zip"]
+        lengths = {len(a.points) for a in zipped}
+        if len(lengths) > 1:
+            first = self.axes.index(zipped[0])
+            for a in zipped[1:]:
+                if len(a.points) != len(zipped[0].points):
+                    raise field_error(
+                        f"axes.{self.axes.index(a)}.mode",
+                        f"zip axes need the same number of values: {len(a.points)} here, "
+                        f"{len(zipped[0].points)} in axes.{first}",
+                    )
+        if self.samples > 1 and not self.draws:
+            raise field_error("samples", "samples > 1 needs [[draws]] (else they are repeats)")
+        n = self.samples
+        for a in self.axes:
+            if a.mode == "cross":
+                n *= len(a.points)
+        if zipped:
+            n *= len(zipped[0].points)
+        if n > MAX_FLIGHTS:
+            raise field_error("axes", f"the study has {n} flights; at most {MAX_FLIGHTS}")
+        return self
+
+    @property
+    def fields(self) -> list[str]:
+        """The dotted fields the study varies: axes, then draws."""
+        return [a.field for a in self.axes] + [d.field for d in self.draws]
+
+
+def base_case(spec: StudySpec, root: str | Path | None = None) -> Case:
+    """The base case of ``spec``; ``base_file`` is relative to ``root`` (the study's folder)."""
+    if spec.base == "paper":
+        from slenderflight.paper_case import paper_case
+
+        return paper_case() if spec.base_modes is None else paper_case(spec.base_modes)
+    path = Path(spec.base_file)
+    if root is not None and not path.is_absolute():
+        path = Path(root) / path
+    return load_case(path)
+
+
+def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], str]]:
+    """Every axis value and every draw's field against the base case: (location, problem)."""
+    problems = []
+
+    def trial(loc: tuple[str, ...], field: str, value: Any) -> None:
+        try:
+            base.with_changes(**{field: value})
+        except CaseError as err:
+            detail = "; ".join(line.strip() for line in str(err).splitlines()[1:])
+            problems.append((loc, f"{field} = {value!r} is not a valid change: {detail}"))
+
+    for i, axis in enumerate(spec.axes):
+        kind = "values" if axis.values is not None else "range"
+        for j, value in enumerate(axis.points):
+            before = len(problems)
+            trial(
+                ("axes", str(i), kind, str(j)) if kind == "values" else ("axes", str(i), kind),
+                axis.field,
+                value,
+            )
+            if len(problems) > before and kind == "range":
+                break
+    for i, draw in enumerate(spec.draws):
+        value = draw.mean if draw.mean is not None else (draw.low + draw.high) / 2.0
+        trial(("draws", str(i), "field"), draw.field, value)
+    return problems
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study and its base case (the case every flight changes)."""
+
+    spec: StudySpec
+    base: Case
+    source: str = "<dict>"
+
+
+def study_from_dict(
+    data: dict[str, Any], source: str = "<dict>", root: str | Path | None = None
+) -> Study:
+    """Validate a study dictionary (CaseError); ``base_file`` is relative to ``root``."""
+    return _validate(data, source, root, where=None)
+
+
+def study_from_toml(text: str, source: str = "<string>", root: str | Path | None = None) -> Study:
+    """Parse and validate study TOML; problem lines start with ``source:line:``."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise CaseError(f"study file {source} is not valid TOML: {err}") from None
+    except RecursionError:
+        raise CaseError(f"study file {source} is not a study: nested too deeply") from None
+    lines_of = key_lines(text)
+
+    def where(loc: tuple[str, ...]) -> str:
+        for n in range(len(loc), 0, -1):
+            line = lines_of.get(loc[:n])
+            if line is not None:
+                return f"{source}:{line}: "
+        return f"{source}: "
+
+    return _validate(data, source, root, where=where)
+
+
+def _validate(data, source, root, where) -> Study:
+    kind = "study file" if where is not None else "study"
+    try:
+        spec = StudySpec.model_validate(data)
+    except ValidationError as err:
+        raise CaseError(
+            problem_message(f"invalid {kind} {source}", format_problems(err, where=where))
+        ) from None
+    base = base_case(spec, root)
+    problems = _check_fields(spec, base)
+    if problems:
+        lines = [f"  {where(loc) if where else ''}{'.'.join(loc)}: {msg}" for loc, msg in problems]
+        raise CaseError(problem_message(f"invalid {kind} {source}", lines))
+    return Study(spec, base, source)
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and validate a TOML study file (the same file checks as case files)."""
+    try:
+        text = read_case_text(path)
+    except CaseError as err:
+        message = str(err).replace("cannot read case file", "cannot read study file", 1)
+        raise CaseError(message) from None
+    return study_from_toml(text, source=os.fspath(path), root=Path(path).parent)

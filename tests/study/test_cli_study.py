@@ -1,0 +1,118 @@
+"""``slenderflight study``: a real SIGKILL part-way, then --resume; exit codes and errors."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from study_helpers import SMALL, comparable, write_study
+
+from slenderflight.cli import STUDY_EXECUTORS, main
+from slenderflight.study import read_table, study, study_from_toml
+from slenderflight.study.run import EXECUTORS
+
+# 120 flights of about 0.06 s each: several parts of rows (one a second) before the kill
+KILLED = SMALL.replace(
+    "values = [-0.8, 0.0, 0.8]", "values = [-0.8, -0.4, 0.0, 0.4, 0.8, 1.2]"
+).replace('range = "20:40:10"', 'range = "10:67:3"')
+
+
+def _cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "slenderflight.cli", "study", *args]
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
+    path = write_study(tmp_path, KILLED)
+    out = tmp_path / "killed"
+    proc = subprocess.Popen(
+        _cli(str(path), "-o", str(out), "--executor", "serial"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=_env(),
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list(out.glob("part-*.parquet"))) >= 2:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the study finished (or failed) before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert proc.returncode == -signal.SIGKILL
+    before = read_table(out)
+    assert 0 < len(before) < 120, len(before)
+    assert before["index"].is_unique
+
+    resumed = subprocess.run(
+        _cli(str(path), "-o", str(out), "--resume", "--workers", "2"),
+        capture_output=True,
+        text=True,
+        env=_env(),
+        timeout=300,
+    )
+    assert resumed.returncode == 0, resumed.stderr
+    assert f"{len(before)}/120" in resumed.stderr  # the bar starts at the rows kept
+    after = read_table(out)
+    assert list(after["index"]) == list(range(120))
+    assert not list(out.glob(".part-tmp-*"))
+    # the rows from before the kill are kept as they were, wall time included
+    kept = after.set_index("index").loc[before["index"]].reset_index()
+    pd.testing.assert_frame_equal(kept, before)
+    # and the whole table is the uninterrupted study's
+    whole = study(study_from_toml(KILLED), tmp_path / "whole", executor="threads", workers=2)
+    pd.testing.assert_frame_equal(comparable(after), comparable(whole.table))
+
+
+def test_cli_errors_are_one_line_with_exit_2(tmp_path, capsys):
+    bad = write_study(tmp_path, SMALL.replace('range = "20:40:10"', 'range = "20:40"'))
+    assert main(["study", str(bad), "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: invalid study file") and "axes.3.range" in err
+    assert len(err.strip().splitlines()) == 1
+    good = write_study(tmp_path, name="good.toml")
+    assert main(["study", str(good), "-o", str(tmp_path / "o"), "--workers", "0"]) == 2
+    assert "--workers must be >= 1" in capsys.readouterr().err
+    args = ["study", str(good), "-o", str(tmp_path / "o"), "--scheduler", "x", "--dask-local", "2"]
+    assert main(args) == 2
+    assert "not allowed with argument" in capsys.readouterr().err
+
+
+def test_cli_flies_a_study_and_refuses_to_overwrite_it(tmp_path, capsys):
+    good = write_study(tmp_path)
+    out = str(tmp_path / "o")
+    assert main(["study", str(good), "-o", out, "--executor", "serial"]) == 0
+    text = capsys.readouterr().out
+    assert "small: 9 of 9 flights (9 max_time)" in text
+    assert main(["study", str(good), "-o", out]) == 2
+    assert "already holds a study" in capsys.readouterr().err
+    assert main(["study", str(good), "-o", out, "--resume"]) == 0
+
+
+def test_cli_exit_3_when_flights_failed(tmp_path, capsys):
+    text = (
+        SMALL.replace('range = "20:40:10"', "values = [20.0]")
+        .replace('field = "solver.max_time"', 'field = "solver.max_joint_angle_deg"')
+        .replace("values = [2.0]", "values = [0.5]")
+    )
+    assert main(["study", str(write_study(tmp_path, text)), "-o", str(tmp_path / "o")]) == 3
+    assert "(1 impact, 2 limit)" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", EXECUTORS)
+def test_the_command_line_offers_every_executor(name):
+    assert name in STUDY_EXECUTORS

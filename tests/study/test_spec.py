@@ -1,0 +1,141 @@
+"""Study files are validated like case files: every error names the dotted field."""
+
+from __future__ import annotations
+
+import pytest
+from study_helpers import SMALL, write_study
+
+from slenderflight.case import CaseError
+from slenderflight.study import load_study, study_from_dict, study_from_toml
+from slenderflight.study.spec import parse_range
+
+BASE = {"base": "paper", "base_modes": 0}
+
+
+def error_of(data: dict) -> str:
+    with pytest.raises(CaseError) as info:
+        study_from_dict(data)
+    return str(info.value)
+
+
+def test_the_small_study_loads(tmp_path):
+    st = load_study(write_study(tmp_path))
+    assert st.spec.fields == [
+        "solver.max_time",
+        "thrust.force",
+        "initial.joint_angle_deg",
+        "initial.launch_angle_deg",
+    ]
+    assert st.base.sections[0].n_modes == 0
+
+
+@pytest.mark.parametrize(
+    ("data", "named"),
+    [
+        ({**BASE, "axes": [{"field": "joint.stiffnes", "values": [1.0]}]}, "axes.0.values.0"),
+        ({**BASE, "axes": [{"field": "joint.stiffness", "values": [1, -1.0]}]}, "axes.0.values.1"),
+        ({**BASE, "axes": [{"field": "joint.stiffness"}]}, "axes.0.values"),
+        ({**BASE, "axes": [{"field": "joint.stiffness", "range": "1:0:1"}]}, "axes.0.range"),
+        ({**BASE, "axes": [{"field": "initial.speed", "range": "0:1e9:1"}]}, "axes.0.range"),
+        ({**BASE, "axes": [{"field": "joint.stiffness", "values": ["1"]}]}, "axes.0.values.0"),
+        (
+            {**BASE, "axes": [{"field": "joint.stiffness", "values": [1.0], "mode": "x"}]},
+            "axes.0.mode",
+        ),
+        (
+            {
+                **BASE,
+                "draws": [{"field": "joint.stiffness", "distribution": "normal", "mean": 1.0}],
+            },
+            "draws.0.std",
+        ),
+        (
+            {
+                **BASE,
+                "draws": [
+                    {"field": "joint.stiffness", "distribution": "uniform", "low": 2.0, "high": 1.0}
+                ],
+            },
+            "draws.0.high",
+        ),
+        (
+            {**BASE, "draws": [{"field": "joint.stiffness", "distribution": "gamma"}]},
+            "draws.0.distribution",
+        ),
+        (
+            {
+                **BASE,
+                "draws": [
+                    {"field": "joint.nope", "distribution": "uniform", "low": 1.0, "high": 2.0}
+                ],
+            },
+            "draws.0.field",
+        ),
+        ({**BASE, "seed": -1}, "seed"),
+        ({**BASE, "seed": 1.5}, "seed"),
+        ({**BASE, "samples": 3}, "samples"),
+        ({**BASE, "outputs": {"summary": "yes"}}, "outputs.summary"),
+        ({**BASE, "outputs": {"histories": True}}, "outputs.histories"),
+        ({**BASE, "colour": 1}, "colour"),
+        ({"base_modes": 0}, "base"),
+        ({**BASE, "base_file": "x.toml"}, "base"),
+        (
+            {
+                **BASE,
+                "axes": [
+                    {"field": "joint.stiffness", "values": [1.0]},
+                    {"field": "joint.stiffness", "values": [2.0]},
+                ],
+            },
+            "axes.1.field",
+        ),
+        (
+            {
+                **BASE,
+                "axes": [
+                    {"field": "joint.stiffness", "values": [1.0], "mode": "zip"},
+                    {"field": "joint.damping", "values": [1.0, 2.0], "mode": "zip"},
+                ],
+            },
+            "axes.1.mode",
+        ),
+    ],
+)
+def test_an_invalid_study_names_the_field(data, named):
+    message = error_of(data)
+    assert message.startswith("invalid study <dict>")
+    assert f"  {named}: " in message, message
+
+
+def test_a_study_file_error_gives_file_and_line(tmp_path):
+    text = SMALL.replace('range = "20:40:10"', 'range = "20:40:-10"')
+    with pytest.raises(CaseError) as info:
+        load_study(write_study(tmp_path, text))
+    line = text.splitlines().index('range = "20:40:-10"') + 1
+    assert f"study.toml:{line}: axes.3.range: " in str(info.value)
+
+
+def test_a_study_file_that_is_not_a_file(tmp_path):
+    with pytest.raises(CaseError, match="cannot read study file .*not a regular file"):
+        load_study(tmp_path)
+    with pytest.raises(CaseError, match="is not valid TOML"):
+        study_from_toml("base = ", "s.toml")
+
+
+def test_base_file_is_relative_to_the_study_file(tmp_path):
+    from slenderflight import paper_case, write_case
+
+    (tmp_path / "cases").mkdir()
+    write_case(paper_case(0), tmp_path / "cases" / "base.toml")
+    text = 'base_file = "cases/base.toml"\n[[axes]]\nfield = "joint.damping"\nvalues = [0.0]\n'
+    st = load_study(write_study(tmp_path, text))
+    assert st.base == paper_case(0)
+
+
+def test_parse_range_includes_stop_on_the_grid():
+    assert parse_range("0:1:0.25") == [0.0, 0.25, 0.5, 0.75, 1.0]
+    assert parse_range("0:1:0.3") == [0.0, 0.3, 0.6, 0.9]
+    assert parse_range("15:45:15") == [15.0, 30.0, 45.0]
+    for bad in ("1:2", "a:b:c", "0:1:0", "0:nan:1"):
+        with pytest.raises(ValueError, match="start:stop:step"):
+            parse_range(bad)
