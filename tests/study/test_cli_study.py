@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 from study_helpers import SMALL, comparable, write_study
 
+import slenderflight as sf
 from slenderflight.cli import STUDY_EXECUTORS, main
 from slenderflight.study import read_table, study, study_from_toml
 from slenderflight.study.run import EXECUTORS
@@ -35,6 +36,9 @@ def _env() -> dict:
 
 
 def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
+    # compile (or load) the rigid flight's kernels here first, so that the subprocess finds
+    # them in the Numba cache and starts flying at once
+    sf.simulate(sf.assemble(sf.paper_case(0)), max_time=0.1)
     path = write_study(tmp_path, KILLED)
     out = tmp_path / "killed"
     proc = subprocess.Popen(
@@ -44,7 +48,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         env=_env(),
     )
     try:
-        deadline = time.monotonic() + 120.0
+        deadline = time.monotonic() + 300.0
         while time.monotonic() < deadline and proc.poll() is None:
             if len(list(out.glob("part-*.parquet"))) >= 2:
                 break

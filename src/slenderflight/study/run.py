@@ -25,6 +25,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -277,7 +278,15 @@ def _processes(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict |
         def submit(flight: Flight):
             return pool.submit(_fly_in_worker, flight, outputs)
 
-        yield from _windowed(pool, submit, flights, 4 * workers, tick)
+        try:
+            yield from _windowed(pool, submit, flights, 4 * workers, tick)
+        except BrokenProcessPool as err:
+            raise RuntimeError(
+                f"a worker process died ({err}). Out of memory, or a script that calls "
+                "study(executor='processes') without an `if __name__ == '__main__':` guard "
+                "(workers are spawned and re-import the main module); the finished rows "
+                "are kept, --resume continues"
+            ) from err
 
 
 def _dask(
