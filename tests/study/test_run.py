@@ -7,7 +7,7 @@ import pytest
 from study_helpers import SMALL, comparable, write_study
 
 import slenderflight as sf
-from slenderflight.study import load_study, read_table, study, study_from_toml
+from slenderflight.study import draw_values, load_study, read_table, study, study_from_toml
 from slenderflight.study.store import SUMMARY_COLUMNS
 
 
@@ -58,6 +58,18 @@ def test_dask_local_cluster_gives_the_same_table(small, tmp_path):
     pytest.importorskip("distributed")
     st, serial = small
     other = study(st, tmp_path / "dask", dask_local=2)
+    pd.testing.assert_frame_equal(comparable(other.table), comparable(serial.table))
+
+
+def test_a_running_dask_scheduler_by_its_address(small, tmp_path):
+    """``scheduler=ADDRESS`` connects to a running cluster (here in-process workers on
+    threads, ``processes=False``) and gives the same table."""
+    distributed = pytest.importorskip("distributed")
+    st, serial = small
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        other = study(st, tmp_path / "dask", scheduler=cluster.scheduler_address)
     pd.testing.assert_frame_equal(comparable(other.table), comparable(serial.table))
 
 
@@ -116,6 +128,9 @@ def test_failing_flights_are_rows_and_the_study_completes(tmp_path):
     assert set(limits["status"]) == {"limit"}
     assert set(flown["status"]) <= {"impact", "max_time"}
     assert len(result.failed) == len(errors) + len(limits)
+    # each row's draw is its index's, whatever ran it (2 threads here)
+    for index, angle in zip(table["index"], table["initial.joint_angle_deg"], strict=True):
+        assert angle == draw_values(st.spec, index)["initial.joint_angle_deg"]
     assert calls[0] == (0, 0, 8) and calls[-1] == (8, len(result.failed), 8)
     # the grid dimension and the samples
     ds = result.to_xarray()
