@@ -132,6 +132,10 @@ def test_failing_flights_are_rows_and_the_study_completes(tmp_path):
     for index, angle in zip(table["index"], table["initial.joint_angle_deg"], strict=True):
         assert angle == draw_values(st.spec, index)["initial.joint_angle_deg"]
     assert calls[0] == (0, 0, 8) and calls[-1] == (8, len(result.failed), 8)
+    # a resume counts the rows and failures from before
+    calls.clear()
+    study(st, tmp_path / "out", resume=True, progress=lambda *a: calls.append(a))
+    assert calls == [(8, len(result.failed), 8)]
     # the grid dimension and the samples
     ds = result.to_xarray()
     assert ds.status.dims == ("solver.max_time", "sample") and ds.status.shape == (1, 8)

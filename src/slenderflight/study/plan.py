@@ -15,7 +15,7 @@ never on the other flights, the worker count or the order flights run in.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Container, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -123,7 +123,7 @@ class Plan:
         values.update(draw_values(self.spec, index))
         return Flight(index, grid, sample, values)
 
-    def flights(self, skip: set[int] | frozenset[int] = frozenset()) -> Iterator[Flight]:
+    def flights(self, skip: Container[int] = frozenset()) -> Iterator[Flight]:
         """Every flight in index order, but those in ``skip``."""
         for index in range(len(self)):
             if index not in skip:

@@ -195,10 +195,11 @@ def study(
     schema = columns(fields, summary=spec.outputs.summary, region_times=spec.outputs.region_times)
     meta = study_meta(spec.model_dump(mode="json"), case_to_toml(base), len(plan))
     with Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store:
-        finished = store.finished_indices()
-        todo = plan.flights(skip=finished)
+        finished = store.finished_statuses()
+        todo = plan.flights(skip=finished.keys())
         total = len(plan)
-        done, failed = len(finished), 0
+        done = len(finished)
+        failed = sum(status not in OK_STATUSES for status in finished.values())
         if progress is not None:
             progress(done, failed, total)
         runner = {"serial": _serial, "threads": _threads, "processes": _processes}.get(
@@ -234,14 +235,20 @@ def _serial(base, flights: Iterable[Flight], outputs, *, tick, **_) -> Iterator[
 
 
 def _windowed(
-    pool: Executor, submit: Callable, flights: Iterable[Flight], window: int, tick: float
+    pool: Executor,
+    submit: Callable,
+    flights: Iterable[Flight],
+    window: int,
+    tick: float,
+    stop: Callable[[], bool] = lambda: False,
 ) -> Iterator[dict | None]:
-    """Keep ``window`` flights submitted; yield rows as they finish."""
+    """Keep ``window`` flights submitted (none more once ``stop()``); yield rows as they
+    finish."""
     pending = set()
     flights = iter(flights)
     try:
         while True:
-            while len(pending) < window:
+            while len(pending) < window and not stop():
                 flight = next(flights, None)
                 if flight is None:
                     break
@@ -264,7 +271,7 @@ def _threads(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict | N
         def submit(flight: Flight):
             return pool.submit(fly_row, base, flight, outputs, interrupted)
 
-        yield from _windowed(pool, submit, flights, 4 * workers, tick)
+        yield from _windowed(pool, submit, flights, 4 * workers, tick, stop=interrupted)
         if interrupted():
             raise KeyboardInterrupt
 

@@ -220,6 +220,17 @@ class Store:
             done.update(pq.read_table(path, columns=["index"]).column("index").to_pylist())
         return done
 
+    def finished_statuses(self) -> dict[int, str]:
+        """The status of each index with a row in a committed part."""
+        done: dict[int, str] = {}
+        for _, path in _parts(self.directory):
+            table = pq.read_table(path, columns=["index", "status"])
+            for index, status in zip(
+                table.column("index").to_pylist(), table.column("status").to_pylist(), strict=True
+            ):
+                done.setdefault(index, status)
+        return done
+
     def append(self, row: dict) -> None:
         """Buffer one finished flight's row; write a part when one is due."""
         self._buffer.append(row)
