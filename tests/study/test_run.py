@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 import pytest
 from study_helpers import SMALL, comparable, write_study
@@ -163,3 +164,18 @@ def test_bad_arguments(small, tmp_path):
         study(st, tmp_path / "x", workers=0)
     with pytest.raises(ValueError, match="not both"):
         study(st, tmp_path / "x", scheduler="tcp://nowhere:1", dask_local=2)
+
+
+def test_histories_at_a_rate(tmp_path):
+    text = SMALL.replace("values = [-0.8, 0.0, 0.8]", "values = [0.8]").replace(
+        'range = "20:40:10"', "values = [30.0]"
+    )
+    st = study_from_toml(text + "\n[outputs]\nhistory_rate = 20.0\n")
+    row = study(st, tmp_path / "h", executor="serial").table.iloc[0]
+    traj = sf.simulate(sf.assemble(st.base.with_changes(**{f: row[f] for f in st.spec.fields})))
+    t = np.arange(41) / 20.0  # max_time 2 s at 20 Hz
+    assert list(row["history_t_s"]) == list(t)
+    assert list(row["history_x_m"]) == list(np.interp(t, traj.t, traj.y[:, 0]))
+    joint = np.interp(t, traj.t, traj.y[:, 3] - traj.y[:, 2])
+    assert list(row["history_joint_angle_rad"]) == list(joint)
+    assert row["history_joint_angle_rad"][0] == pytest.approx(np.radians(0.8), rel=1e-12)

@@ -75,6 +75,8 @@ def test_the_small_study_loads(tmp_path):
         ({**BASE, "seed": 1.5}, "seed"),
         ({**BASE, "samples": 3}, "samples"),
         ({**BASE, "outputs": {"summary": "yes"}}, "outputs.summary"),
+        ({**BASE, "outputs": {"history_rate": 0.0}}, "outputs.history_rate"),
+        ({**BASE, "outputs": {"history_rate": 1e4}}, "outputs.history_rate"),
         ({**BASE, "outputs": {"histories": True}}, "outputs.histories"),
         ({**BASE, "colour": 1}, "colour"),
         ({"base_modes": 0}, "base"),

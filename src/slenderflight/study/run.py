@@ -47,7 +47,7 @@ EXECUTORS = ("serial", "threads", "processes", "dask")
 #: Statuses of a flight that went as planned; any other row counts as failed.
 OK_STATUSES = ("impact", "max_time")
 
-__all__ = ["EXECUTORS", "StudyResult", "fly_row", "study"]
+__all__ = ["EXECUTORS", "StudyResult", "fly_row", "histories", "study"]
 
 
 def fly_row(
@@ -67,6 +67,8 @@ def fly_row(
             row.update({k: s[k] for k in SUMMARY_COLUMNS})
         if outputs.region_times:
             row.update({f"time_{k}_s": v for k, v in traj.region_times().items()})
+        if outputs.history_rate is not None:
+            row.update(histories(traj, outputs.history_rate))
         row["rhs_evaluations"] = s["rhs_evaluations"]
     except Exception as err:  # a bad flight is a row, never the end of the study
         text = " ".join(str(err).split()) or type(err).__name__
@@ -74,6 +76,20 @@ def fly_row(
     row["wall_time_s"] = time.perf_counter() - start
     row["slenderflight_version"] = package_version()
     return row
+
+
+def histories(traj, rate: float) -> dict[str, list[float]]:
+    """t, X, Y and the joint angle at ``rate`` [Hz] from t = 0 to the flight's end,
+    linearly interpolated between the flight's samples."""
+    end = float(traj.t[-1])
+    t = np.minimum(np.arange(int(np.floor(end * rate + 1e-9)) + 1) / rate, end)
+    y = traj.y
+    return {
+        "history_t_s": t.tolist(),
+        "history_x_m": np.interp(t, traj.t, y[:, 0]).tolist(),
+        "history_y_m": np.interp(t, traj.t, y[:, 1]).tolist(),
+        "history_joint_angle_rad": np.interp(t, traj.t, y[:, 3] - y[:, 2]).tolist(),
+    }
 
 
 # ---------------------------------------------------------------- process-pool workers
@@ -131,8 +147,8 @@ class StudyResult:
         where = self.table["index"].to_numpy(dtype=np.int64)
         data = {}
         for name in self.table.columns:
-            if name == "index" or name in axis_fields:
-                continue
+            if name == "index" or name in axis_fields or name.startswith("history_"):
+                continue  # the histories (lists of varying length) stay in the table
             column = self.table[name]
             if column.dtype.kind in "fiu" or str(column.dtype) == "Int64":
                 values = np.full(len(plan), np.nan)
@@ -192,7 +208,12 @@ def study(
     plan = Plan.of(spec)
     fields = {f: list(v) for d in plan.dims for f, v in d.coords.items()}
     fields.update({d.field: [0.0] for d in spec.draws})
-    schema = columns(fields, summary=spec.outputs.summary, region_times=spec.outputs.region_times)
+    schema = columns(
+        fields,
+        summary=spec.outputs.summary,
+        region_times=spec.outputs.region_times,
+        histories=spec.outputs.history_rate is not None,
+    )
     meta = study_meta(spec.model_dump(mode="json"), case_to_toml(base), len(plan))
     with Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store:
         finished = store.finished_statuses()

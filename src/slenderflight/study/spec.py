@@ -29,6 +29,7 @@ field and the line of its key)::
     [outputs]
     summary = true
     region_times = true
+    history_rate = 10.0     # optional: t, X, Y, joint angle at 10 Hz, as list columns
 
 Every axis value is checked against the base case when the study is loaded (a value the
 case schema refuses is an error naming ``axes.N.values.M``); a drawn value outside the
@@ -52,6 +53,8 @@ from slenderflight.io import key_lines, load_case, read_case_text
 STUDY_VERSION = 1
 #: Largest number of flights a study expands to.
 MAX_FLIGHTS = 1_000_000
+#: Largest rate of the histories kept per flight [Hz].
+MAX_HISTORY_RATE = 1e3
 #: Largest number of values of one axis and of Monte Carlo samples.
 MAX_AXIS_VALUES = 100_000
 
@@ -161,6 +164,13 @@ class Outputs(_Strict):
 
     summary: bool = True
     region_times: bool = True
+    history_rate: float | None = Field(
+        default=None,
+        gt=0.0,
+        le=MAX_HISTORY_RATE,
+        allow_inf_nan=False,
+        description="keep t, X, Y and the joint angle at this rate [Hz], as list columns",
+    )
 
 
 class StudySpec(_Strict):

@@ -59,6 +59,12 @@ REGION_COLUMNS: dict[str, pa.DataType] = {
     "time_slack_s": pa.float64(),
     "time_upper_s": pa.float64(),
 }
+HISTORY_COLUMNS: dict[str, pa.DataType] = {
+    "history_t_s": pa.list_(pa.float64()),
+    "history_x_m": pa.list_(pa.float64()),
+    "history_y_m": pa.list_(pa.float64()),
+    "history_joint_angle_rad": pa.list_(pa.float64()),
+}
 TAIL_COLUMNS: dict[str, pa.DataType] = {
     "wall_time_s": pa.float64(),
     "rhs_evaluations": pa.int64(),
@@ -80,7 +86,11 @@ def _value_type(values: list) -> pa.DataType:
 
 
 def columns(
-    fields: dict[str, list], *, summary: bool = True, region_times: bool = True
+    fields: dict[str, list],
+    *,
+    summary: bool = True,
+    region_times: bool = True,
+    histories: bool = False,
 ) -> pa.Schema:
     """The row schema: index, each varied field (by its values' type), status, message,
     the outputs asked for, wall time, right-hand-side evaluations and package version."""
@@ -91,6 +101,8 @@ def columns(
         cols += list(SUMMARY_COLUMNS.items())
     if region_times:
         cols += list(REGION_COLUMNS.items())
+    if histories:
+        cols += list(HISTORY_COLUMNS.items())
     cols += list(TAIL_COLUMNS.items())
     return pa.schema(cols)
 
@@ -128,6 +140,8 @@ _TYPES = {"int64": pa.int64(), "double": pa.float64(), "string": pa.string(), "b
 
 
 def _type_of(name: str) -> pa.DataType:
+    if name.startswith("list<"):
+        return pa.list_(pa.float64())
     return _TYPES[name]
 
 
