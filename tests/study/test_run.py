@@ -179,3 +179,27 @@ def test_histories_at_a_rate(tmp_path):
     joint = np.interp(t, traj.t, traj.y[:, 3] - traj.y[:, 2])
     assert list(row["history_joint_angle_rad"]) == list(joint)
     assert row["history_joint_angle_rad"][0] == pytest.approx(np.radians(0.8), rel=1e-12)
+
+
+def test_an_exception_in_a_flight_is_a_row(small, tmp_path, monkeypatch):
+    """Any exception (here a simulate that raises for one flight) is that flight's row."""
+    import slenderflight.study.run as run_module
+
+    st, serial = small
+    real = run_module.simulate
+
+    def sometimes(model, **kw):
+        if model.case.initial.launch_angle_deg == 30.0 and model.case.initial.joint_angle_deg == 0:
+            raise FloatingPointError("deliberate\nfailure")
+        return real(model, **kw)
+
+    monkeypatch.setattr(run_module, "simulate", sometimes)
+    table = study(st, tmp_path / "x", executor="serial").table
+    assert len(table) == 9
+    bad = table[table["status"] == "error"]
+    assert list(bad["index"]) == [4]
+    assert bad["message"].iloc[0] == "FloatingPointError: deliberate failure"
+    good = table["status"] != "error"
+    pd.testing.assert_frame_equal(
+        comparable(table[good]), comparable(serial.table[good]), check_index_type=False
+    )
