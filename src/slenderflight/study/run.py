@@ -23,7 +23,7 @@ import multiprocessing
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -39,8 +39,8 @@ from slenderflight.output import package_version
 from slenderflight.results import Status
 from slenderflight.simulation import interrupt_flag, simulate
 from slenderflight.study.plan import Flight, Plan
-from slenderflight.study.spec import Outputs, Study, StudySpec, load_study
-from slenderflight.study.store import SUMMARY_COLUMNS, Store, columns, study_meta
+from slenderflight.study.spec import Outputs, Study, StudySpec, base_case, load_study
+from slenderflight.study.store import SUMMARY_COLUMNS, Store, columns, read_table, study_meta
 from slenderflight.sweep import default_workers
 
 EXECUTORS = ("serial", "threads", "processes", "dask")
@@ -191,8 +191,6 @@ def study(
     the store at least every ``part_seconds``. Returns the whole table (earlier rows too).
     """
     if isinstance(spec_or_path, StudySpec):
-        from slenderflight.study.spec import base_case
-
         spec_or_path = Study(spec_or_path, base_case(spec_or_path))
     the_study = spec_or_path if isinstance(spec_or_path, Study) else load_study(spec_or_path)
     if scheduler is not None and dask_local is not None:
@@ -238,8 +236,6 @@ def study(
             failed += row["status"] not in OK_STATUSES
             if progress is not None:
                 progress(done, failed, total)
-    from slenderflight.study.store import read_table
-
     return StudyResult(read_table(out_dir), plan, Path(out_dir))
 
 
@@ -256,7 +252,6 @@ def _serial(base, flights: Iterable[Flight], outputs, *, tick, **_) -> Iterator[
 
 
 def _windowed(
-    pool: Executor,
     submit: Callable,
     flights: Iterable[Flight],
     window: int,
@@ -292,7 +287,7 @@ def _threads(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict | N
         def submit(flight: Flight):
             return pool.submit(fly_row, base, flight, outputs, interrupted)
 
-        yield from _windowed(pool, submit, flights, 4 * workers, tick, stop=interrupted)
+        yield from _windowed(submit, flights, 4 * workers, tick, stop=interrupted)
         if interrupted():
             raise KeyboardInterrupt
 
@@ -307,7 +302,7 @@ def _processes(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict |
             return pool.submit(_fly_in_worker, flight, outputs)
 
         try:
-            yield from _windowed(pool, submit, flights, 4 * workers, tick)
+            yield from _windowed(submit, flights, 4 * workers, tick)
         except BrokenProcessPool as err:
             raise RuntimeError(
                 f"a worker process died ({err}). Out of memory, or a script that calls "

@@ -205,16 +205,13 @@ class StudySpec(_Strict):
                     )
                 seen[item.field] = f"{kind}.{i}"
         zipped = [a for a in self.axes if a.mode == "zip"]
-        lengths = {len(a.points) for a in zipped}
-        if len(lengths) > 1:
-            first = self.axes.index(zipped[0])
-            for a in zipped[1:]:
-                if len(a.points) != len(zipped[0].points):
-                    raise field_error(
-                        f"axes.{self.axes.index(a)}.mode",
-                        f"zip axes need the same number of values: {len(a.points)} here, "
-                        f"{len(zipped[0].points)} in axes.{first}",
-                    )
+        for a in zipped[1:]:
+            if len(a.points) != len(zipped[0].points):
+                raise field_error(
+                    f"axes.{self.axes.index(a)}.mode",
+                    f"zip axes need the same number of values: {len(a.points)} here, "
+                    f"{len(zipped[0].points)} in axes.{self.axes.index(zipped[0])}",
+                )
         if self.samples > 1 and not self.draws:
             raise field_error("samples", "samples > 1 needs [[draws]] (else they are repeats)")
         n = self.samples
@@ -249,24 +246,24 @@ def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], st
     """Every axis value and every draw's field against the base case: (location, problem)."""
     problems = []
 
-    def trial(loc: tuple[str, ...], field: str, value: Any) -> None:
+    def trial(loc: tuple[str, ...], field: str, value: Any) -> bool:
+        """Whether ``field = value`` is a valid change; if not, the problem is recorded."""
         try:
             base.with_changes(**{field: value})
         except CaseError as err:
             detail = "; ".join(line.strip() for line in str(err).splitlines()[1:])
             problems.append((loc, f"{field} = {value!r} is not a valid change: {detail}"))
+            return False
+        return True
 
     for i, axis in enumerate(spec.axes):
-        kind = "values" if axis.values is not None else "range"
-        for j, value in enumerate(axis.points):
-            before = len(problems)
-            trial(
-                ("axes", str(i), kind, str(j)) if kind == "values" else ("axes", str(i), kind),
-                axis.field,
-                value,
-            )
-            if len(problems) > before and kind == "range":
-                break
+        if axis.values is not None:
+            for j, value in enumerate(axis.values):
+                trial(("axes", str(i), "values", str(j)), axis.field, value)
+        else:  # a range: its first bad value is the one problem reported
+            for value in axis.points:
+                if not trial(("axes", str(i), "range"), axis.field, value):
+                    break
     for i, draw in enumerate(spec.draws):
         value = draw.mean if draw.mean is not None else (draw.low + draw.high) / 2.0
         trial(("draws", str(i), "field"), draw.field, value)

@@ -9,11 +9,12 @@ A study directory holds::
     .slenderflight.lock      flock while a study runs there (a second one is refused)
 
 Each part is written to a hidden temporary name in the directory, fsynced, renamed to its
-``part-XXXXXX.parquet`` name and the directory fsynced: a killed run leaves complete parts
-and at most a temporary file, which the next run removes. :meth:`Store.finished_indices`
-is what ``--resume`` skips; :func:`read_table` concatenates the parts, sorted by index and
-deduplicated by index (the first row of an index kept). No study logic lives here: the rows
-come in as dictionaries of the columns of :func:`columns`.
+``part-000001.parquet`` name (a six-digit part number) and the directory fsynced: a killed
+run leaves complete parts and at most a temporary file, which the next run removes.
+:meth:`Store.finished_statuses` gives the indices ``--resume`` skips; :func:`read_table`
+concatenates the parts, sorted by index and deduplicated by index (the first row of an
+index kept). No study logic lives here: the rows come in as dictionaries of the columns of
+:func:`columns`.
 """
 
 from __future__ import annotations
@@ -229,10 +230,7 @@ class Store:
 
     def finished_indices(self) -> set[int]:
         """The indices with a row in a committed part."""
-        done: set[int] = set()
-        for _, path in _parts(self.directory):
-            done.update(pq.read_table(path, columns=["index"]).column("index").to_pylist())
-        return done
+        return set(self.finished_statuses())
 
     def finished_statuses(self) -> dict[int, str]:
         """The status of each index with a row in a committed part."""
