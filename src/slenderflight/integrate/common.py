@@ -194,25 +194,45 @@ def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset, x_lo=
     hi, fhi = x_hi, g1
     near_positive = g0 > 0.0
     side = 0
-    tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
+    tol = _fraction_tolerance(t, h)
     for _ in range(200):
         if hi - lo <= tol:
             break
-        x = (lo * fhi - hi * flo) / (fhi - flo)
-        if not (lo < x < hi):
-            x = 0.5 * (lo + hi)
+        x = _secant(lo, flo, hi, fhi)
         fx = event_values(state_at(kind, dense, y_old, x), p, limits, levels, offset)[e]
-        if fx == 0.0 or (fx > 0.0) != near_positive:
-            hi, fhi = x, fx
-            if side == -1:
-                flo *= 0.5
-            side = -1
-        else:
-            lo, flo = x, fx
-            if side == 1:
-                fhi *= 0.5
-            side = 1
+        lo, flo, hi, fhi, side = _narrow(lo, flo, hi, fhi, x, fx, side, near_positive)
     return hi
+
+
+@njit(cache=True)
+def _fraction_tolerance(t, h):
+    """The bracket width, as a fraction of the step ``h``, at which a root search stops: a
+    few ulps of ``t`` (and 1e-15 s near ``t = 0``)."""
+    return (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
+
+
+@njit(cache=True)
+def _secant(lo, flo, hi, fhi):
+    """The regula falsi point of the bracket, or its midpoint if that falls outside."""
+    x = (lo * fhi - hi * flo) / (fhi - flo)
+    if not (lo < x < hi):
+        x = 0.5 * (lo + hi)
+    return x
+
+
+@njit(cache=True)
+def _narrow(lo, flo, hi, fhi, x, fx, side, start_positive):
+    """One Illinois update of the bracket ``[lo, hi]`` with ``f(x) = fx``: ``lo`` stays on
+    the starting side (``f > 0`` when ``start_positive``), ``hi`` on the far side or on
+    zero; the end kept twice in a row has its value halved. Returns ``(lo, flo, hi, fhi,
+    side)``."""
+    if fx == 0.0 or (fx > 0.0) != start_positive:
+        if side == -1:
+            flo *= 0.5
+        return lo, flo, x, fx, -1
+    if side == 1:
+        fhi *= 0.5
+    return x, fx, hi, fhi, 1
 
 
 @njit(cache=True)
@@ -250,25 +270,14 @@ def _extremum(e, kind, dense, y_old, h, t, direction, levels, offset, r0, r1):
     lo, flo = 0.0, r0
     hi, fhi = 1.0, r1
     rising = r0 > 0.0
-    tol = (4.0 * 2.220446049250313e-16 * max(1.0, abs(t)) + 1e-15) / abs(h)
+    tol = _fraction_tolerance(t, h)
     side = 0
     for _ in range(200):
         if hi - lo <= tol:
             break
-        x = (lo * fhi - hi * flo) / (fhi - flo)
-        if not (lo < x < hi):
-            x = 0.5 * (lo + hi)
+        x = _secant(lo, flo, hi, fhi)
         fx = _approach(state_at(kind, dense, y_old, x), e, direction, levels, offset)[1]
-        if (fx > 0.0) != rising or fx == 0.0:
-            hi, fhi = x, fx
-            if side == -1:
-                flo *= 0.5
-            side = -1
-        else:
-            lo, flo = x, fx
-            if side == 1:
-                fhi *= 0.5
-            side = 1
+        lo, flo, hi, fhi, side = _narrow(lo, flo, hi, fhi, x, fx, side, rising)
     a_lo = _approach(state_at(kind, dense, y_old, lo), e, direction, levels, offset)[0]
     a_hi = _approach(state_at(kind, dense, y_old, hi), e, direction, levels, offset)[0]
     if rising:  # a maximum
