@@ -69,17 +69,23 @@ def case_from_toml(text: str, source: str = "<string>") -> Case:
     try:
         return Case.model_validate(data)
     except ValidationError as err:
-        lines_of = key_lines(text)
-
-        def where(loc: tuple[str, ...]) -> str:
-            for n in range(len(loc), 0, -1):
-                line = lines_of.get(loc[:n])
-                if line is not None:
-                    return f"{source}:{line}: "
-            return f"{source}: "
-
-        lines = format_problems(err, where=where)
+        lines = format_problems(err, where=line_prefix(text, source))
         raise CaseError(problem_message(f"invalid case file {source}", lines)) from None
+
+
+def line_prefix(text: str, source: str):
+    """``where(loc) -> "source:line: "``: the line of the key at dotted location ``loc`` in
+    the TOML ``text`` (or of its nearest enclosing table; ``"source: "`` if none)."""
+    lines_of = key_lines(text)
+
+    def where(loc: tuple[str, ...]) -> str:
+        for n in range(len(loc), 0, -1):
+            line = lines_of.get(loc[:n])
+            if line is not None:
+                return f"{source}:{line}: "
+        return f"{source}: "
+
+    return where
 
 
 def read_case_text(path: str | Path) -> str:

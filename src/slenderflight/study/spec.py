@@ -48,7 +48,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from slenderflight.case import Case, CaseError, field_error, format_problems, problem_message
-from slenderflight.io import key_lines, load_case, read_case_text
+from slenderflight.io import line_prefix, load_case, read_case_text
 
 STUDY_VERSION = 1
 #: Largest number of flights a study expands to.
@@ -294,16 +294,7 @@ def study_from_toml(text: str, source: str = "<string>", root: str | Path | None
         raise CaseError(f"study file {source} is not valid TOML: {err}") from None
     except RecursionError:
         raise CaseError(f"study file {source} is not a study: nested too deeply") from None
-    lines_of = key_lines(text)
-
-    def where(loc: tuple[str, ...]) -> str:
-        for n in range(len(loc), 0, -1):
-            line = lines_of.get(loc[:n])
-            if line is not None:
-                return f"{source}:{line}: "
-        return f"{source}: "
-
-    return _validate(data, source, root, where=where)
+    return _validate(data, source, root, where=line_prefix(text, source))
 
 
 def _validate(data, source, root, where) -> Study:
