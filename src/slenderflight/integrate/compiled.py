@@ -1,9 +1,11 @@
-"""The compiled back-end's Python face: one segment with a Numba kernel.
+"""One segment with a compiled kernel, from Python: the kernels' own face, for tests and
+measurements of a single segment. Flights do not use it: :func:`simulate` runs the whole
+flight in :func:`slenderflight.integrate.flight.fly`, which calls the same kernels.
 
 Two kernels share one signature, one contract and the event code of
 :mod:`slenderflight.integrate.common`:
 
-* ``DOP853`` (:mod:`slenderflight.integrate.dop853`), explicit, order 8, the default;
+* ``DOP853`` (:mod:`slenderflight.integrate.dop853`), explicit, order 8;
 * ``Radau`` (:mod:`slenderflight.integrate.radau`), implicit Radau IIA of order 5,
   L-stable, with the complex-step Jacobian.
 
