@@ -31,6 +31,7 @@ field              definition                                  paper symbol
 
 from __future__ import annotations
 
+from collections.abc import MutableMapping
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -177,16 +178,28 @@ def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals
     )
 
 
-def assemble(case: Case) -> Model:
-    """Assemble the numeric model of ``case``: modes, integrals, joint, loads, atmosphere."""
+def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
+    """Assemble the numeric model of ``case``: modes, integrals, joint, loads, atmosphere.
+
+    ``sections``, a dictionary the caller keeps, caches each section's modes and integrals
+    by the section's inputs (its JSON), so that flights that change no section (a study over
+    initial conditions, thrust or the joint) solve the modes once."""
     modes, ints = [], []
     for j, section in enumerate(case.sections):
+        key = section.model_dump_json() if sections is not None else None
+        if key is not None and key in sections:
+            m, i = sections[key]
+            modes.append(m)
+            ints.append(i)
+            continue
         try:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
                 modes.append(section_modes(section))
                 ints.append(section_integrals(section, modes[-1]))
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as err:
             raise CaseError(_non_finite_message(case, [(j, f"its modes fail ({err})")])) from None
+        if key is not None:
+            sections[key] = (modes[-1], ints[-1])
     modes = tuple(modes)
     layout = StateLayout(tuple(s.n_modes for s in case.sections))
     n_max = max(1, *layout.n_modes)

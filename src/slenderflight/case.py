@@ -580,18 +580,19 @@ def format_problems(
     err: ValidationError,
     prefix: tuple[str, ...] = (),
     where: Callable[[tuple[str, ...]], str] | None = None,
+    schema: str = "case",
 ) -> list[str]:
     """One indented line per problem: ``[where]dotted.field: message (got value)``.
 
     ``prefix`` is prepended to every location; ``where(location)`` gives a position to
-    print first (``file:line: ``) or ``""``.
+    print first (``file:line: ``) or ``""``; ``schema`` names the schema of unknown keys.
     """
     lines = []
     for item in err.errors():
         loc = prefix + _location(item)
         msg = item["msg"]
         if item["type"] == "extra_forbidden":
-            msg = "unknown key (not part of the case schema)"
+            msg = f"unknown key (not part of the {schema} schema)"
         elif (
             item["type"] == "float_type"
             and len(item["loc"]) >= 2

@@ -1,4 +1,5 @@
-"""Command line: ``slenderflight run | modes | stability | reproduce | study | example``.
+"""Command line: ``slenderflight run | modes | stability | reproduce | study | study-plot |
+example``.
 
 Presentation only: parsing, progress, printing and files; the work is in the library.
 """
@@ -364,43 +365,91 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
     return 0
 
 
+def _check_executor_options(args) -> None:
+    for option, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
+        if value is not None and value < 1:
+            raise UsageError(f"{option} must be >= 1; got {value}")
+
+
+class _ProgressBar:
+    """A tqdm bar on stderr fed by a study's ``progress(done, failed, total)``."""
+
+    def __init__(self) -> None:
+        self.bar = None
+
+    def __call__(self, done: int, failed: int, total: int) -> None:
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total, initial=done, unit="flight", file=sys.stderr, dynamic_ncols=True
+            )
+        if self.bar.total != total:  # a refined study or a ladder learns its total as it goes
+            self.bar.total = total
+        self.bar.update(done - self.bar.n)
+        self.bar.set_postfix_str(f"failed {failed}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
 def cmd_reproduce(args) -> int:
     """Every table and figure of the paper, beside the paper's numbers, as a report."""
+    import shutil
+
     from slenderflight.output import ReportDirectory, WriteError, describe_os_error
     from slenderflight.report import write_report
     from slenderflight.reproduce import Plan, distinct_flights, run
 
-    if args.workers is not None and args.workers < 1:
-        raise CaseError(f"--workers must be >= 1; got {args.workers}")
+    _check_executor_options(args)
     plan = Plan.full()
     n_flights = len(distinct_flights(plan.jobs())[0])
-    print(
-        f"reproducing the paper: stability sweep, then {n_flights} flights (progress on stderr)",
-        flush=True,
-    )
-    start = time.perf_counter()
-
-    def progress(done: int, total: int, record) -> None:
-        s = record.summary
-        elapsed = time.perf_counter() - start
+    target = Path(args.output)
+    store = target.parent / f".{target.name}.flights"  # the flights' study store
+    with ReportDirectory(target) as out:  # checked and locked before the work
+        if store.exists() and not args.resume:
+            print(
+                f"removing the flights of an unfinished run in {store} (--resume continues them)",
+                file=sys.stderr,
+            )
+            shutil.rmtree(store)
         print(
-            f"  [{done:3d}/{total}] {' '.join(str(k) for k in record.key):<40} "
-            f"range {s['range_m'] / 1e3:8.2f} km  {s['status']:<7} "
-            f"{s['wall_time_s']:6.1f} s   ({elapsed / 60:.1f} min elapsed)",
-            file=sys.stderr,
+            f"reproducing the paper: stability sweep, then {n_flights} flights "
+            f"(progress on stderr; flights kept in {store} until the report is written)",
             flush=True,
         )
-
-    with ReportDirectory(args.output) as out:  # checked and locked before the work
-        result = run(plan, workers=args.workers, progress=progress)
+        start = time.perf_counter()
+        bar = _ProgressBar()
+        try:
+            result = run(
+                plan,
+                workers=args.workers,
+                executor=args.executor,
+                scheduler=args.scheduler,
+                dask_local=args.dask_local,
+                store=store,
+                resume=args.resume,
+                progress=bar,
+            )
+        except ValueError as err:
+            raise UsageError(str(err)) from None
+        except KeyboardInterrupt:
+            raise Interrupted(
+                f"interrupted; the finished flights are kept in {store} (reproduce --resume "
+                "continues them)"
+            ) from None
+        finally:
+            bar.close()
         try:
             report = write_report(result, out.staging)
+            out.adopt(store, "flights")
         except OSError as err:
             raise WriteError(
                 f"cannot write the report to {args.output}: {describe_os_error(err)}"
             ) from None
-        target = out.commit()
-    print(f"wrote {target / report.name} ({(time.perf_counter() - start) / 60:.1f} min)")
+        written = out.commit()
+    print(f"wrote {written / report.name} ({(time.perf_counter() - start) / 60:.1f} min)")
     return 0
 
 
@@ -408,23 +457,9 @@ def cmd_study(args) -> int:
     """Fly a study's flights into a Parquet store, with a progress bar on stderr."""
     from slenderflight.study import load_study, study
 
-    for option, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
-        if value is not None and value < 1:
-            raise UsageError(f"{option} must be >= 1; got {value}")
+    _check_executor_options(args)
     the_study = load_study(args.study)
-    bar = None
-
-    def progress(done: int, failed: int, total: int) -> None:
-        nonlocal bar
-        if bar is None:
-            from tqdm import tqdm
-
-            bar = tqdm(
-                total=total, initial=done, unit="flight", file=sys.stderr, dynamic_ncols=True
-            )
-        bar.update(done - bar.n)
-        bar.set_postfix_str(f"failed {failed}")
-
+    bar = _ProgressBar()
     try:
         result = study(
             the_study,
@@ -434,7 +469,7 @@ def cmd_study(args) -> int:
             scheduler=args.scheduler,
             dask_local=args.dask_local,
             resume=args.resume,
-            progress=progress,
+            progress=bar,
         )
     except ValueError as err:
         raise UsageError(str(err)) from None
@@ -444,14 +479,87 @@ def cmd_study(args) -> int:
             "(--resume continues the study)"
         ) from None
     finally:
-        if bar is not None:
-            bar.close()
-    table = result.table
-    counts = table["status"].value_counts().to_dict()
-    shown = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
-    print(f"{the_study.spec.name}: {len(table)} of {len(result.plan)} flights ({shown})")
+        bar.close()
+    for line in study_lines(result):
+        print(line)
     print(f"wrote {args.output}/part-*.parquet and study.json")
     return 0 if len(result.failed) == 0 else EXIT_STOPPED
+
+
+def study_lines(result) -> list[str]:
+    """What a finished study prints: flights by status, and for a refined map or a
+    ladder how many flights it took and how the fidelities compare."""
+    table, plan, spec = result.table, result.plan, result.plan.spec
+    counts = table["status"].value_counts().to_dict()
+    shown = ", ".join(f"{n} {status}" for status, n in sorted(counts.items()))
+    if plan.refinement is None and spec.ladder is None:
+        return [f"{spec.name}: {len(table)} of {len(plan)} flights ({shown})"]
+    lines = [f"{spec.name}: {len(table)} flights ({shown})"]
+    if plan.refinement is not None:
+        ds = result.map_dataset()
+        lines.append(
+            f"refined map: {int(ds['flown'].sum())} of {len(plan)} lattice points flown "
+            f"({100.0 * float(ds['flown'].mean()):.1f} %), lattice "
+            + " x ".join(str(n) for n in plan.shape if n > 1)
+        )
+    report = result.ladder()
+    if report is not None:
+        a = report["all"]
+        frac = "" if a["fraction_differs"] is None else f" ({100 * a['fraction_differs']:.1f} %)"
+        lines.append(
+            f"ladder: {report['screen_flights']} screened with {report['screen_modes']} modes, "
+            f"{report['full_flights']} at full fidelity ({report['near_boundary']['flown']} "
+            f"near a boundary, {report['sampled']['flown']} sampled); final region or status "
+            f"differs in {a['region_differs']} of {a['flown']}{frac}"
+        )
+    return lines
+
+
+def cmd_study_plot(args) -> int:
+    """Draw a study's outcome maps, histograms and dispersion; write its statistics."""
+    from slenderflight.study import open_study
+    from slenderflight.study.store import STUDY_JSON
+
+    directory = Path(args.directory)
+    if not (directory / STUDY_JSON).is_file():
+        raise UsageError(f"{directory} holds no study (no {STUDY_JSON})")
+    result = open_study(directory)
+    if result.table.empty:
+        raise UsageError(f"the study in {directory} has no finished flight yet")
+    outputs = _output_set(args.output or directory / "plots", "study-plot")
+    notes: list[str] = []
+    try:
+
+        def stage(out) -> None:
+            from slenderflight.study.figures import dispersion, plot_study
+
+            for path in plot_study(result, out.staging):
+                out.add(path)
+            spec = result.plan.spec
+            if spec.samples > 1 or spec.draws:
+                try:
+                    stats = dispersion(result.table)
+                except ValueError as err:
+                    notes.append(f"no dispersion: {err}")
+                else:
+                    out.write_bytes("dispersion.json", json.dumps(stats, indent=2) + "\n")
+                    notes.append(
+                        f"impacts: {stats['n']}, mean range {stats['mean_range_m']:.1f} m, "
+                        f"std {stats['std_range_m']:.1f} m, CEP {stats['cep_m']:.1f} m"
+                    )
+            report = result.ladder()
+            if report is not None:
+                out.write_bytes("ladder.json", json.dumps(report, indent=2) + "\n")
+
+        files = _write_set(outputs, stage, {"study": result.plan.spec.name})
+    except ValueError as err:  # a study the figures cannot show (too many maps, ...)
+        raise UsageError(str(err)) from None
+    finally:
+        outputs.close()
+    for line in study_lines(result) + notes:
+        print(line)
+    print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
 
 
 def cmd_example(args) -> int:
@@ -472,6 +580,22 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):
         raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def _executor_options(parser, resume_help: str) -> None:
+    """--workers, --executor, --scheduler | --dask-local and --resume (study, reproduce)."""
+    parser.add_argument(
+        "--workers", type=int, default=None, help="threads or processes (default: one per core)"
+    )
+    parser.add_argument(
+        "--executor", choices=STUDY_EXECUTORS, default="threads", help="where flights run (threads)"
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", default=None, help="a Dask scheduler's address")
+    where.add_argument(
+        "--dask-local", type=int, default=None, help="a Dask LocalCluster of N worker processes"
+    )
+    parser.add_argument("--resume", action="store_true", help=resume_help)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -516,9 +640,7 @@ def build_parser() -> argparse.ArgumentParser:
         "reproduce", help="run the paper's tables and figures, write a side-by-side report"
     )
     rep.add_argument("-o", "--output", default="slenderflight-reproduce", help="report folder")
-    rep.add_argument(
-        "--workers", type=int, default=None, help="worker processes (default: one per core)"
-    )
+    _executor_options(rep, "continue the flights of an interrupted reproduce into -o")
     rep.set_defaults(func=cmd_reproduce)
 
     stu = sub.add_parser(
@@ -526,21 +648,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     stu.add_argument("study", help="study file (TOML)")
     stu.add_argument("-o", "--output", required=True, help="study directory (the store)")
-    stu.add_argument(
-        "--workers", type=int, default=None, help="threads or processes (default: one per core)"
-    )
-    stu.add_argument(
-        "--executor", choices=STUDY_EXECUTORS, default="threads", help="where flights run (threads)"
-    )
-    where = stu.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", default=None, help="a Dask scheduler's address")
-    where.add_argument(
-        "--dask-local", type=int, default=None, help="a Dask LocalCluster of N worker processes"
-    )
-    stu.add_argument(
-        "--resume", action="store_true", help="continue the study in -o: fly what is missing"
-    )
+    _executor_options(stu, "continue the study in -o: fly what is missing")
     stu.set_defaults(func=cmd_study)
+
+    spl = sub.add_parser(
+        "study-plot",
+        help="outcome maps, histograms and impact dispersion of a study directory",
+    )
+    spl.add_argument("directory", help="the study directory (-o of `slenderflight study`)")
+    spl.add_argument("-o", "--output", help="output directory (default: DIRECTORY/plots)")
+    spl.set_defaults(func=cmd_study_plot)
 
     example = sub.add_parser("example", help="write the paper's test case as a case file")
     example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")

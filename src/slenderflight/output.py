@@ -530,6 +530,12 @@ class ReportDirectory:
                 f"cannot write beside report directory {t}: {describe_os_error(err)}"
             ) from None
 
+    def adopt(self, directory: str | Path, name: str) -> Path:
+        """Move ``directory`` (on the same filesystem) into the staged tree as ``name``."""
+        path = self.staging / name
+        os.rename(directory, path)
+        return path
+
     def commit(self) -> Path:
         """Swap the staged tree in; returns the target."""
         try:

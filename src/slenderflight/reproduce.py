@@ -1,7 +1,7 @@
 """Reproduce the paper: its flights and stability results as data, next to its printed numbers.
 
-The pipeline is ``Plan -> jobs -> run_flights -> Reproduction -> tables``; the report that
-sets the tables out is written by :mod:`slenderflight.report`.
+The pipeline is ``Plan -> jobs -> a study (slenderflight.study) -> Reproduction -> tables``;
+the report that sets the tables out is written by :mod:`slenderflight.report`.
 
 *Readings.* The paper's stated inputs may not be what produced its tables. A
 :class:`Reading` is one interpretation of them, applied to the built-in paper case; the paper
@@ -14,6 +14,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import shutil
+import tempfile
 import time
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, replace
@@ -32,7 +35,9 @@ from slenderflight.paper_case import (
     paper_case,
 )
 from slenderflight.stability import StabilityResult, divergence_by_modes, stability
-from slenderflight.sweep import FlightJob, FlightRecord, default_workers, run_flights
+from slenderflight.study.spec import Axis, Outputs, Study, StudySpec
+from slenderflight.study.store import SUMMARY_COLUMNS
+from slenderflight.sweep import FlightJob, FlightRecord, default_workers
 
 PAPER_FREEPLAY_DEG = 0.2  # Sec. 3.1, Fig. 5
 PAPER_SPEED = 400.0  # m/s
@@ -502,13 +507,105 @@ def distinct_flights(jobs: list[FlightJob]) -> tuple[list[FlightJob], dict[Hasha
     return list(first.values()), flown_by
 
 
+def flights_study(flights: list[FlightJob], base: Case) -> Study:
+    """The flights as one study on ``base``: one zip axis per case field that some flight
+    changes (a flight's values are its case's), so flight ``i`` of the study is
+    ``flights[i]``. The study keeps every flight's samples (the figures need them)."""
+    base_flat = _flatten(base.model_dump(exclude={"name"}))
+    flats = [_flatten(job.case.model_dump(exclude={"name"})) for job in flights]
+    fields = sorted({k for flat in flats for k, v in flat.items() if base_flat.get(k) != v})
+    axes = []
+    for field in fields:
+        values = [flat.get(field) for flat in flats]
+        if not all(type(v) in (bool, int, float, str) for v in values):
+            raise ValueError(f"the flights change {field}, which a study axis cannot hold")
+        axes.append(Axis(field=field, values=values, mode="zip"))
+    spec = StudySpec(
+        name="reproduce",
+        base="paper",
+        base_modes=base.sections[0].n_modes,
+        axes=axes,
+        outputs=Outputs(samples=True),
+    )
+    return Study(spec, base, "(reproduce plan)")
+
+
+def _flatten(data, prefix: str = "") -> dict:
+    """A nested dump as {dotted path: leaf}; lists of scalars stay one leaf."""
+    out = {}
+    items = data.items() if isinstance(data, dict) else enumerate(data)
+    for key, value in items:
+        path = f"{prefix}{key}"
+        if isinstance(value, dict) or (
+            isinstance(value, list) and value and isinstance(value[0], dict)
+        ):
+            out.update(_flatten(value, path + "."))
+        else:
+            out[path] = value
+    return out
+
+
+def _record(row: dict, job: FlightJob) -> FlightRecord:
+    """A study row as the :class:`FlightRecord` of ``job``."""
+
+    def plain(value):
+        if value is None or (isinstance(value, float) and math.isnan(value)):
+            return None
+        return value.item() if isinstance(value, np.generic) else value
+
+    summary = {"case": job.case.name, "status": row["status"], "message": row["message"]}
+    summary.update({k: plain(row[k]) for k in SUMMARY_COLUMNS})
+    summary["rhs_evaluations"] = plain(row["rhs_evaluations"])
+    summary["wall_time_s"] = float(row["wall_time_s"])
+    history = None
+    if job.history:
+        history = {
+            name: np.asarray(row[f"sample_{column}"], dtype=float)
+            for name, column in (
+                ("t", "t_s"),
+                ("X", "x_m"),
+                ("Y", "y_m"),
+                ("theta1", "theta1_rad"),
+                ("theta2", "theta2_rad"),
+                ("joint_angle", "joint_angle_rad"),
+                ("joint_rate", "joint_rate_rad_s"),
+            )
+        }
+        history["region"] = np.asarray(row["sample_region"], dtype=np.int8)
+    thrust = job.case.thrust
+    return FlightRecord(
+        key=job.key,
+        summary=summary,
+        region_times={k: float(row[f"time_{k}_s"]) for k in ("lower", "slack", "upper")},
+        coast_region_times={
+            k: float(row[f"coast_time_{k}_s"]) for k in ("lower", "slack", "upper")
+        },
+        burn_time=thrust.burn_time if thrust.force > 0 else 0.0,
+        history=history,
+    )
+
+
 def run(
     plan: Plan | None = None,
     *,
     workers: int | None = None,
-    progress: Callable[[int, int, FlightRecord], None] | None = None,
+    executor: str = "threads",
+    scheduler: str | None = None,
+    dask_local: int | None = None,
+    store: str | os.PathLike | None = None,
+    resume: bool = False,
+    progress: Callable[[int, int, int], None] | None = None,
 ) -> Reproduction:
-    """Run the stability analysis and every flight of ``plan`` (default: the full set)."""
+    """Run the stability analysis and every flight of ``plan`` (default: the full set).
+
+    The flights are a study (:func:`flights_study`) flown by
+    :func:`slenderflight.study.study` on ``executor`` (or Dask: ``scheduler`` /
+    ``dask_local``) into the study store ``store`` (default: a temporary directory,
+    removed afterwards); ``resume`` continues the flights already in ``store``.
+    ``progress(done, failed, total)`` as flights finish. A flight that fails raises a
+    ``RuntimeError`` naming its key (the store keeps what was flown)."""
+    from slenderflight.study import study
+
     plan = Plan.full() if plan is None else plan
     start = time.perf_counter()
     speeds = np.asarray(plan.stability_speeds, float)
@@ -521,10 +618,32 @@ def run(
     stability_time = time.perf_counter() - start
     start = time.perf_counter()
     flights, flown_by = distinct_flights(plan.jobs())
-    # the processes that run (run_flights caps the count at the cores and at the flights)
+    the_study = flights_study(flights, paper_case(plan.n_modes))
     workers = default_workers() if workers is None else workers
     workers = max(1, min(workers, default_workers(), len(flights)))
-    flown = {rec.key: rec for rec in run_flights(flights, workers=workers, progress=progress)}
+    directory = store
+    if directory is None:
+        directory = tempfile.mkdtemp(prefix="slenderflight-reproduce-")
+    try:
+        table = study(
+            the_study,
+            directory,
+            workers=workers,
+            executor=executor,
+            scheduler=scheduler,
+            dask_local=dask_local,
+            resume=resume,
+            progress=progress,
+        ).table
+    finally:
+        if store is None:
+            shutil.rmtree(directory, ignore_errors=True)
+    flown = {}
+    for row in table.to_dict("records"):
+        job = flights[int(row["index"])]
+        if row["status"] == "error":
+            raise RuntimeError(f"flight {job.key!r} failed: {row['message']}")
+        flown[job.key] = _record(row, job)
     return Reproduction(
         plan=plan,
         records={key: replace(flown[source], key=key) for key, source in flown_by.items()},

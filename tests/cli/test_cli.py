@@ -132,3 +132,43 @@ def test_reproduce_rejects_bad_workers(capsys):
 
     assert main(["reproduce", "--workers", "0", "-o", "unused"]) == 2
     assert "--workers must be >= 1" in capsys.readouterr().err
+
+
+def test_reproduce_keeps_its_flights_and_resumes_them(tmp_path, monkeypatch, capsys):
+    """`reproduce` on a reduced plan (Plan.full replaced): the report holds the flights'
+    study store as flights/; an unfinished run's store beside the report (here: a complete
+    one, as a run killed after its flights leaves it) is continued by --resume without
+    flying anything again, and removed (with a note) without it."""
+    from slenderflight import reproduce
+    from slenderflight.study import open_study
+
+    plan = reproduce.Plan(
+        readings=(reproduce.THRUST_3KN,),
+        convention_readings=(),
+        launch_angles_deg=(10.0,),
+        joint_angles_deg=(0.4,),
+        fig5_modes=(0,),
+        n_modes=0,
+        max_time=2.0,
+        phase_sample_rate=50.0,
+        stability_speeds=(0.0, 1000.0),
+        divergence_modes=(0,),
+    )
+    monkeypatch.setattr(reproduce.Plan, "full", classmethod(lambda cls: plan))
+    n = len(reproduce.distinct_flights(plan.jobs())[0])
+    out = tmp_path / "report"
+    assert main(["reproduce", "-o", str(out), "--workers", "1", "--executor", "serial"]) == 0
+    first = open_study(out / "flights").table
+    assert len(first) == n and (out / "report.md").exists()
+    # a store left beside the report by an unfinished run
+    beside = tmp_path / ".report.flights"
+    reproduce.run(plan, workers=1, store=beside)
+    capsys.readouterr()
+    assert main(["reproduce", "-o", str(out), "--resume"]) == 0
+    again = open_study(out / "flights").table
+    assert not beside.exists()
+    assert again.drop(columns="wall_time_s").equals(first.drop(columns="wall_time_s"))
+    assert (again["wall_time_s"] != first["wall_time_s"]).all()  # the resumed store's rows
+    reproduce.run(plan, workers=1, store=beside)
+    assert main(["reproduce", "-o", str(out)]) == 0
+    assert "removing the flights of an unfinished run" in capsys.readouterr().err

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -25,6 +26,7 @@ from slenderflight.reproduce import (
     run,
     velocity_gain,
 )
+from slenderflight.sweep import fly
 
 
 def test_paper_tables_imply_a_tenth_of_the_printed_impulse():
@@ -87,13 +89,14 @@ def reduced(tmp_path_factory):
         stability_speeds=tuple(float(u) for u in range(0, 3001, 100)),
         divergence_modes=(0, 1),
     )
-    rep = run(plan, workers=2)
+    store = tmp_path_factory.mktemp("reproduce-store") / "flights"
+    rep = run(plan, workers=2, store=store)
     out = tmp_path_factory.mktemp("reproduce")
-    return rep, write_report(rep, out), out
+    return rep, write_report(rep, out), out, store
 
 
 def test_reduced_report_has_every_section_and_data(reduced):
-    rep, report, out = reduced
+    rep, report, out, _ = reduced
     text = report.read_text()
     for heading in ("Table 5", "Fig. 5", "Table 6", "Table 7", "Fig. 4", "Readings"):
         assert heading in text
@@ -115,7 +118,7 @@ def test_reduced_report_has_every_section_and_data(reduced):
 
 
 def test_reduced_fig5_differences_are_ratios_of_the_flights(reduced):
-    rep, _, _ = reduced
+    rep, _, _, _ = reduced
     f5 = rep.fig5().set_index("model")["range_m"]
     diffs = rep.fig5_differences().set_index("comparison")["ours"]
     assert diffs["rigid vs elastic (both freeplay)"] == pytest.approx(
@@ -140,3 +143,36 @@ def test_full_plan_flies_shared_flights_once():
         assert key[:3] == ("table6", "thrust-3kN-half-width", "linear")
         assert cases[key] != cases[source]
         assert cases[key].model_dump(exclude={"name"}) == cases[source].model_dump(exclude={"name"})
+
+
+def test_the_study_layer_gives_each_flight_as_flown_alone(reduced):
+    """Reference: ``sweep.fly`` of each job in this process (the pre-study path): the
+    reproduction's records, flown as one study of zip axes and read back from its Parquet
+    store, hold the same summary, region and coast times and histories, bit for bit."""
+    rep, _, _, _ = reduced
+    for job in rep.plan.jobs():
+        alone = fly(job)
+        rec = rep.records[job.key]
+        for key, value in alone.summary.items():
+            if key not in ("wall_time_s", "case"):
+                assert rec.summary[key] == value, (job.key, key)
+        assert rec.region_times == alone.region_times
+        assert rec.coast_region_times == alone.coast_region_times
+        assert rec.burn_time == alone.burn_time
+        assert (rec.history is None) == (alone.history is None)
+        if alone.history is not None:
+            for name, values in alone.history.items():
+                np.testing.assert_array_equal(rec.history[name], values, err_msg=name)
+                assert rec.history[name].dtype == values.dtype
+
+
+def test_a_resumed_reproduction_flies_nothing_again(reduced):
+    """Reference: the store of the reduced run holds every flight; resuming it flies none
+    (the progress starts and ends at the total) and gives the same records."""
+    rep, _, _, store = reduced
+    calls = []
+    again = run(rep.plan, workers=1, store=store, resume=True, progress=lambda *a: calls.append(a))
+    n = len(distinct_flights(rep.plan.jobs())[0])
+    assert calls == [(n, 0, n)]
+    for key, rec in rep.records.items():
+        assert again.records[key].summary == rec.summary

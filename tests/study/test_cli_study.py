@@ -120,3 +120,85 @@ def test_cli_exit_3_when_flights_failed(tmp_path, capsys):
 @pytest.mark.parametrize("name", EXECUTORS)
 def test_the_command_line_offers_every_executor(name):
     assert name in STUDY_EXECUTORS
+
+
+def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path):
+    """Reference: the exit codes of the README (130 on Ctrl-C) and the store's contract: a
+    SIGINT part-way ends the study with its committed rows intact, none interrupted stored;
+    --resume then gives the uninterrupted table."""
+    sf.simulate(sf.assemble(sf.paper_case(0)), max_time=0.1)
+    path = write_study(tmp_path, KILLED)
+    out = tmp_path / "stopped"
+    proc = subprocess.Popen(
+        _cli(str(path), "-o", str(out), "--executor", "threads", "--workers", "2"),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=_env(),
+        # a background shell starts children with SIGINT ignored: restore the default
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler),
+    )
+    try:
+        deadline = time.monotonic() + 300.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list(out.glob("part-*.parquet"))) >= 2:
+                break
+            time.sleep(0.02)
+        assert proc.poll() is None, "the study finished (or failed) before Ctrl-C"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+        proc.wait()
+    assert proc.returncode == 130, err
+    assert "interrupted; the finished flights are kept" in err
+    before = read_table(out)
+    assert 0 < len(before) < 120 and before["index"].is_unique
+    assert set(before["status"]) <= {"impact", "max_time"}
+    assert main(["study", str(path), "-o", str(out), "--resume"]) == 0
+    whole = study(study_from_toml(KILLED), tmp_path / "whole", executor="threads", workers=2)
+    pd.testing.assert_frame_equal(comparable(read_table(out)), comparable(whole.table))
+
+
+def test_the_cli_on_a_running_dask_scheduler(tmp_path, capsys):
+    """Reference: the serial table of the same study; `--scheduler ADDRESS` reaches a
+    running Dask scheduler (a LocalCluster of two worker processes started here)."""
+    from distributed import LocalCluster
+
+    path = write_study(tmp_path)
+    serial = study(study_from_toml(SMALL), tmp_path / "serial", executor="serial")
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+        code = main(
+            [
+                "study",
+                str(path),
+                "-o",
+                str(tmp_path / "o"),
+                "--scheduler",
+                cluster.scheduler_address,
+            ]
+        )
+    assert code == 0, capsys.readouterr().err
+    pd.testing.assert_frame_equal(comparable(read_table(tmp_path / "o")), comparable(serial.table))
+
+
+def test_study_plot_draws_the_map_of_a_refined_study(tmp_path, capsys):
+    """Reference: the files of docs/studies.md for a refined two-axis study; the printed
+    count of flown lattice points equals the rows of the store."""
+    text = (
+        SMALL.replace("values = [-0.8, 0.0, 0.8]", "values = [-0.8, 0.8]").replace(
+            'range = "20:40:10"', "values = [20.0, 40.0]"
+        )
+        + '[refine]\naxes = ["initial.joint_angle_deg", "initial.launch_angle_deg"]\ndepth = 1\n'
+    )
+    path = write_study(tmp_path, text)
+    out = tmp_path / "o"
+    assert main(["study", str(path), "-o", str(out), "--executor", "serial"]) == 0
+    rows = len(read_table(out))
+    assert f"refined map: {rows} of 9 lattice points flown" in capsys.readouterr().out
+    assert main(["study-plot", str(out)]) == 0
+    names = {p.name for p in (out / "plots").iterdir()}
+    assert {"outcome_map.png", "histograms.png", "manifest.json"} <= names
+    assert (out / "plots" / "outcome_map.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["study-plot", str(tmp_path / "nothing")]) == 2
+    assert "holds no study" in capsys.readouterr().err

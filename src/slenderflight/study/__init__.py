@@ -7,7 +7,7 @@ Parquet store in the output directory (:func:`read_table` reads it back).
 """
 
 from slenderflight.study.plan import Flight, Plan, draw_values
-from slenderflight.study.run import EXECUTORS, StudyResult, fly_row, study
+from slenderflight.study.run import EXECUTORS, StudyResult, fly_row, open_study, study
 from slenderflight.study.spec import Study, StudySpec, load_study, study_from_dict, study_from_toml
 from slenderflight.study.store import read_table
 
@@ -21,6 +21,7 @@ __all__ = [
     "draw_values",
     "fly_row",
     "load_study",
+    "open_study",
     "read_table",
     "study",
     "study_from_dict",

@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from scipy.special import ndtr, ndtri
 
-from slenderflight.study.spec import Draw, StudySpec
+from slenderflight.study.refine import Refinement
+from slenderflight.study.spec import Axis, Draw, StudySpec
 
 __all__ = ["Dimension", "Flight", "Plan", "draw_values"]
 
@@ -71,6 +72,26 @@ def draw_values(spec: StudySpec, index: int) -> dict[str, float]:
     return {draw.field: _draw(rng, draw) for draw in spec.draws}
 
 
+def _lattice(spec: StudySpec, axis: Axis) -> list:
+    """The points of a cross axis: its values, or for a refined axis the lattice with
+    ``2**depth`` steps between consecutive values (``a + (b - a) * k / 2**depth``, to 12
+    significant digits)."""
+    points = axis.points
+    if spec.refine is None or axis.field not in spec.refine.axes:
+        return points
+    steps = 2**spec.refine.depth
+    out = []
+    for a, b in zip(points, points[1:], strict=False):
+        out.extend(float(a + (b - a) * (k / steps)) for k in range(steps))
+    out.append(float(points[-1]))
+    # to 12 significant digits, as ranges are, so that 0.4 reads as 0.4 (unless that
+    # would merge lattice points)
+    rounded = [float(f"{v:.12g}") for v in out]
+    if all(q > p for p, q in zip(rounded, rounded[1:], strict=False)):
+        return rounded
+    return out
+
+
 @dataclass(frozen=True)
 class Plan:
     """The flights of a study, computed per index (nothing is held per flight)."""
@@ -85,13 +106,23 @@ class Plan:
         zipped: Dimension | None = None
         for axis in spec.axes:
             if axis.mode == "cross":
-                dims.append(Dimension(axis.field, {axis.field: axis.points}))
+                dims.append(Dimension(axis.field, {axis.field: _lattice(spec, axis)}))
             elif zipped is None:
                 zipped = Dimension(axis.field, {axis.field: axis.points})
                 dims.append(zipped)
             else:
                 zipped.coords[axis.field] = axis.points
         return cls(spec, tuple(dims))
+
+    @property
+    def refinement(self) -> Refinement | None:
+        """The refinement of the map (None unless the study has ``[refine]``)."""
+        refine = self.spec.refine
+        if refine is None:
+            return None
+        names = [d.name for d in self.dims]
+        dims = sorted(names.index(field) for field in refine.axes)
+        return Refinement(self.shape, (dims[0], dims[1]), refine.depth, refine.range_threshold_m)
 
     @property
     def shape(self) -> tuple[int, ...]:

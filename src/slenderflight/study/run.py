@@ -26,7 +26,8 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +39,18 @@ from slenderflight.io import case_to_toml
 from slenderflight.output import package_version
 from slenderflight.results import Status
 from slenderflight.simulation import interrupt_flag, simulate
+from slenderflight.study.ladder import ladder_report, refly
+from slenderflight.study.maps import FIDELITIES, FULL, SCREEN, map_dataset, outcomes, to_dataset
 from slenderflight.study.plan import Flight, Plan
-from slenderflight.study.spec import Outputs, Study, StudySpec, base_case, load_study
+from slenderflight.study.refine import Outcome
+from slenderflight.study.spec import (
+    Outputs,
+    Study,
+    StudySpec,
+    base_case,
+    load_study,
+    screen_case,
+)
 from slenderflight.study.store import SUMMARY_COLUMNS, Store, columns, read_table, study_meta
 from slenderflight.sweep import default_workers
 
@@ -47,7 +58,15 @@ EXECUTORS = ("serial", "threads", "processes", "dask")
 #: Statuses of a flight that went as planned; any other row counts as failed.
 OK_STATUSES = ("impact", "max_time")
 
-__all__ = ["EXECUTORS", "StudyResult", "fly_row", "histories", "study"]
+__all__ = [
+    "EXECUTORS",
+    "StudyResult",
+    "fly_row",
+    "histories",
+    "open_study",
+    "samples",
+    "study",
+]
 
 
 def fly_row(
@@ -55,20 +74,30 @@ def fly_row(
     flight: Flight,
     outputs: Outputs,
     cancel: Callable[[], bool] | None = None,
+    *,
+    fidelity: str = FULL,
+    sections: dict | None = None,
 ) -> dict:
-    """Fly one flight of a study: its row (never raises for a bad flight)."""
+    """Fly one flight of a study: its row (never raises for a bad flight). ``sections``
+    caches the assembled sections across the flights of one worker
+    (:func:`~slenderflight.assembly.assemble`)."""
     start = time.perf_counter()
-    row: dict[str, Any] = {"index": flight.index, **flight.values}
+    row: dict[str, Any] = {"index": flight.index, "fidelity": fidelity, **flight.values}
     try:
-        traj = simulate(assemble(base.with_changes(**flight.values)), cancel=cancel)
+        model = assemble(base.with_changes(**flight.values), sections)
+        traj = simulate(model, cancel=cancel)
         s = traj.summary()
         row["status"], row["message"] = s["status"], s["message"]
         if outputs.summary:
             row.update({k: s[k] for k in SUMMARY_COLUMNS})
         if outputs.region_times:
             row.update({f"time_{k}_s": v for k, v in traj.region_times().items()})
+            coast = traj.region_times(model.burn_time)
+            row.update({f"coast_time_{k}_s": v for k, v in coast.items()})
         if outputs.history_rate is not None:
             row.update(histories(traj, outputs.history_rate))
+        if outputs.samples:
+            row.update(samples(traj))
         row["rhs_evaluations"] = s["rhs_evaluations"]
     except Exception as err:  # a bad flight is a row, never the end of the study
         text = " ".join(str(err).split()) or type(err).__name__
@@ -76,6 +105,28 @@ def fly_row(
     row["wall_time_s"] = time.perf_counter() - start
     row["slenderflight_version"] = package_version()
     return row
+
+
+@dataclass
+class Work:
+    """What every worker holds once: the base case of each fidelity, the outputs, and the
+    worker's cache of assembled sections (filled as it flies)."""
+
+    bases: dict[str, Case]
+    outputs: Outputs
+    sections: dict = field(default_factory=dict)
+
+    def fly(self, task: tuple[Flight, str], cancel: Callable[[], bool] | None = None) -> dict:
+        """The row of ``task`` = (flight, fidelity)."""
+        flight, fidelity = task
+        return fly_row(
+            self.bases[fidelity],
+            flight,
+            self.outputs,
+            cancel,
+            fidelity=fidelity,
+            sections=self.sections,
+        )
 
 
 def histories(traj, rate: float) -> dict[str, list[float]]:
@@ -92,22 +143,38 @@ def histories(traj, rate: float) -> dict[str, list[float]]:
     }
 
 
+def samples(traj) -> dict[str, list]:
+    """Every sample of the flight: t, X, Y, both pitch angles, joint angle and rate, and
+    the contact region (-1 lower, 0 slack, +1 upper)."""
+    y, d = traj.y, traj.derived()
+    return {
+        "sample_t_s": traj.t.tolist(),
+        "sample_x_m": y[:, 0].tolist(),
+        "sample_y_m": y[:, 1].tolist(),
+        "sample_theta1_rad": y[:, 2].tolist(),
+        "sample_theta2_rad": y[:, 3].tolist(),
+        "sample_joint_angle_rad": d["joint_angle"].tolist(),
+        "sample_joint_rate_rad_s": d["joint_rate"].tolist(),
+        "sample_region": traj.region.astype(int).tolist(),
+    }
+
+
 # ---------------------------------------------------------------- process-pool workers
-_WORKER_BASE: Case | None = None
+_WORKER: Work | None = None  # this worker process's Work (set by the pool's initializer)
 
 
-def _init_worker(base: Case) -> None:
-    global _WORKER_BASE
-    _WORKER_BASE = base
+def _init_worker(work: Work) -> None:
+    global _WORKER
+    _WORKER = work
 
 
-def _fly_in_worker(flight: Flight, outputs: Outputs) -> dict:
-    return fly_row(_WORKER_BASE, flight, outputs)
+def _fly_in_worker(task: tuple[Flight, str]) -> dict:
+    return _WORKER.fly(task)
 
 
-def _fly_task(flight: Flight, base: Case, outputs: Outputs) -> dict:
-    """A Dask task (``base`` is the scattered base case, the same object per worker)."""
-    return fly_row(base, flight, outputs)
+def _fly_task(task: tuple[Flight, str], work: Work) -> dict:
+    """A Dask task (``work`` is scattered: the same object, and cache, per worker)."""
+    return work.fly(task)
 
 
 @dataclass
@@ -128,38 +195,39 @@ class StudyResult:
         """The rows whose status is not ``impact`` or ``max_time``."""
         return self.table[~self.table["status"].isin(OK_STATUSES)]
 
-    def to_xarray(self):
-        """The rows as an ``xarray.Dataset`` whose dimensions are the grid's (named by the
-        dotted field, a zip group by its first field) and ``sample`` for Monte Carlo; the
-        zipped fields are coordinates along their dimension; missing flights are NaN/None."""
-        import xarray as xr
+    def to_xarray(self, fidelity: str = FULL):
+        """The rows of ``fidelity`` ("full", or "screen" with a ladder) as an
+        ``xarray.Dataset`` whose dimensions are the grid's (named by the dotted field, a zip
+        group by its first field) and ``sample`` for Monte Carlo; the zipped fields are
+        coordinates along their dimension; points without a row are NaN / None. A refined
+        study's dimensions are its lattice (:func:`~slenderflight.study.maps.to_dataset`)."""
+        return to_dataset(self.plan, self.table, fidelity)
 
-        plan = self.plan
-        shape = plan.shape + ((plan.samples,) if plan.samples > 1 else ())
-        dims = tuple(d.name for d in plan.dims) + (("sample",) if plan.samples > 1 else ())
-        axis_fields = {f for d in plan.dims for f in d.coords}
-        coords: dict[str, Any] = {}
-        for d in plan.dims:
-            for field, values in d.coords.items():
-                coords[field] = (d.name, np.asarray(values))
-        if plan.samples > 1:
-            coords["sample"] = ("sample", np.arange(plan.samples))
-        where = self.table["index"].to_numpy(dtype=np.int64)
-        data = {}
-        for name in self.table.columns:
-            if name == "index" or name in axis_fields or name.startswith("history_"):
-                continue  # the histories (lists of varying length) stay in the table
-            column = self.table[name]
-            if column.dtype.kind in "fiu" or str(column.dtype) == "Int64":
-                values = np.full(len(plan), np.nan)
-                values[where] = column.to_numpy(dtype=float, na_value=np.nan)
-            else:
-                values = np.full(len(plan), None, dtype=object)
-                values[where] = column.to_numpy(dtype=object)
-            data[name] = (dims, values.reshape(shape))
-        ds = xr.Dataset(data, coords=coords)
-        ds.attrs["study"] = plan.spec.name
-        return ds
+    def map_dataset(self):
+        """The outcome map: the points a refined study did not fly filled from their cell,
+        the screened points replaced by full-fidelity flights where a ladder flew them,
+        ``flown`` and ``fidelity`` per point (:func:`~slenderflight.study.maps.map_dataset`)."""
+        return map_dataset(self.plan, self.table)
+
+    def ladder(self) -> dict | None:
+        """How the ladder's two fidelities compare (None without ``[ladder]``;
+        :func:`~slenderflight.study.ladder.ladder_report`)."""
+        if self.plan.spec.ladder is None:
+            return None
+        return ladder_report(self.plan, self.table)
+
+
+def open_study(directory: str | os.PathLike) -> StudyResult:
+    """The study in ``directory`` (its ``study.json`` and every committed row), as
+    :func:`study` returned it; a study still running or killed gives the rows so far."""
+    import json
+
+    from slenderflight.study.store import STUDY_JSON
+
+    directory = Path(directory)
+    meta = json.loads((directory / STUDY_JSON).read_text(encoding="utf-8"))
+    spec = StudySpec.model_validate(meta["spec"])
+    return StudyResult(read_table(directory), Plan.of(spec), directory)
 
 
 def _check_workers(workers: int | None) -> int:
@@ -211,64 +279,126 @@ def study(
         summary=spec.outputs.summary,
         region_times=spec.outputs.region_times,
         histories=spec.outputs.history_rate is not None,
+        samples=spec.outputs.samples,
     )
+    bases = {FULL: base}
+    if spec.ladder is not None:
+        bases[SCREEN] = screen_case(spec, base)
+    work = Work(bases, spec.outputs)
     meta = study_meta(spec.model_dump(mode="json"), case_to_toml(base), len(plan))
-    with Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store:
-        finished = store.finished_statuses()
-        todo = plan.flights(skip=finished.keys())
-        total = len(plan)
-        done = len(finished)
-        failed = sum(status not in OK_STATUSES for status in finished.values())
-        if progress is not None:
-            progress(done, failed, total)
-        runner = {"serial": _serial, "threads": _threads, "processes": _processes}.get(
-            executor, _dask
-        )
-        options = {"workers": workers, "scheduler": scheduler, "dask_local": dask_local}
-        for row in runner(base, todo, spec.outputs, tick=part_seconds, **options):
-            if row is None:  # nothing finished for a while: commit what is buffered
-                store.tick()
-                continue
-            if row["status"] == Status.INTERRUPTED.name.lower():
-                continue  # flown again on resume
-            store.append(row)
-            done += 1
-            failed += row["status"] not in OK_STATUSES
-            if progress is not None:
-                progress(done, failed, total)
+    open_executor = {
+        "serial": _serial,
+        "threads": _threads,
+        "processes": _processes,
+        "dask": _dask,
+    }[executor]
+    options = {"workers": workers, "scheduler": scheduler, "dask_local": dask_local}
+    with (
+        Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store,
+        open_executor(work, tick=part_seconds, **options) as run,
+    ):
+        flights = _Flights(plan, store, run, progress)
+        first = SCREEN if spec.ladder is not None else FULL
+        if plan.refinement is None:
+            flights.fly(range(len(plan)), first)
+        else:
+            outcome = flights.outcome(first)
+            plan.refinement.run(lambda indices: flights.fly(indices, first), outcome)
+        if spec.ladder is not None:
+            store.flush()
+            near, sampled = refly(plan, read_table(out_dir))
+            flights.fly(sorted(near + sampled), FULL)
     return StudyResult(read_table(out_dir), plan, Path(out_dir))
 
 
+class _Flights:
+    """Flies lists of (index, fidelity) through an executor into the store, skipping what
+    the store holds, and keeps each finished flight's outcome for the refinement."""
+
+    def __init__(self, plan: Plan, store: Store, run, progress) -> None:
+        self.plan, self.store, self.run, self.progress = plan, store, run, progress
+        self.outcomes: dict[tuple[int, str], Outcome] = {}
+        self._reported: tuple | None = None
+        table = read_table(store.directory)
+        for fidelity in FIDELITIES:
+            for index, found in outcomes(table, fidelity).items():
+                self.outcomes[(index, fidelity)] = found
+        self.done = len(self.outcomes)
+        self.failed = sum(o.status not in OK_STATUSES for o in self.outcomes.values())
+        self.total = len(plan) if plan.refinement is None and plan.spec.ladder is None else 0
+        self.total = max(self.total, self.done)
+        self._report()
+
+    def _report(self) -> None:
+        state = (self.done, self.failed, self.total)
+        if self.progress is not None and state != self._reported:
+            self.progress(*state)
+        self._reported = state
+
+    def outcome(self, fidelity: str) -> Callable[[int], Outcome]:
+        """The outcome of index at ``fidelity`` (KeyError if not flown)."""
+        return lambda index: self.outcomes[(index, fidelity)]
+
+    def fly(self, indices: Iterable[int], fidelity: str) -> None:
+        """Fly those of ``indices`` at ``fidelity`` that have no row yet."""
+        todo = [i for i in indices if (i, fidelity) not in self.outcomes]
+        self.total = max(self.total, self.done + len(todo))
+        self._report()
+        tasks = ((self.plan.flight(i), fidelity) for i in todo)
+        for row in self.run(tasks):
+            if row is None:  # nothing finished for a while: commit what is buffered
+                self.store.tick()
+                continue
+            if row["status"] == Status.INTERRUPTED.name.lower():
+                continue  # flown again on resume
+            self.store.append(row)
+            summary = row.get("range_m")
+            self.outcomes[(row["index"], fidelity)] = Outcome(
+                row["status"],
+                row.get("final_joint_region"),
+                None if summary is None else float(summary),
+            )
+            self.done += 1
+            self.failed += row["status"] not in OK_STATUSES
+            self._report()
+
+
 # ---------------------------------------------------------------- executors
-# each yields rows as flights finish, and None when none finished within ``tick`` seconds
+# each is a context manager giving run(tasks): an iterator of the rows of the tasks as they
+# finish, and of None when none finished within ``tick`` seconds.
 
 
-def _serial(base, flights: Iterable[Flight], outputs, *, tick, **_) -> Iterator[dict | None]:
+@contextmanager
+def _serial(work: Work, *, tick, **_):
     with interrupt_flag() as interrupted:
-        for flight in flights:
-            if interrupted():
-                raise KeyboardInterrupt
-            yield fly_row(base, flight, outputs, cancel=interrupted)
+
+        def run(tasks) -> Iterator[dict | None]:
+            for task in tasks:
+                if interrupted():
+                    raise KeyboardInterrupt
+                yield work.fly(task, cancel=interrupted)
+
+        yield run
 
 
 def _windowed(
     submit: Callable,
-    flights: Iterable[Flight],
+    tasks: Iterable,
     window: int,
     tick: float,
     stop: Callable[[], bool] = lambda: False,
 ) -> Iterator[dict | None]:
-    """Keep ``window`` flights submitted (none more once ``stop()``); yield rows as they
+    """Keep ``window`` tasks submitted (none more once ``stop()``); yield rows as they
     finish."""
     pending = set()
-    flights = iter(flights)
+    tasks = iter(tasks)
     try:
         while True:
             while len(pending) < window and not stop():
-                flight = next(flights, None)
-                if flight is None:
+                task = next(tasks, None)
+                if task is None:
                     break
-                pending.add(submit(flight))
+                pending.add(submit(task))
             if not pending:
                 return
             done, pending = futures_wait(pending, timeout=tick, return_when=FIRST_COMPLETED)
@@ -281,40 +411,49 @@ def _windowed(
             future.cancel()
 
 
-def _threads(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict | None]:
+@contextmanager
+def _threads(work: Work, *, workers, tick, **_):
     with interrupt_flag() as interrupted, ThreadPoolExecutor(max_workers=workers) as pool:
 
-        def submit(flight: Flight):
-            return pool.submit(fly_row, base, flight, outputs, interrupted)
+        def run(tasks) -> Iterator[dict | None]:
+            yield from _windowed(
+                lambda task: pool.submit(work.fly, task, interrupted),
+                tasks,
+                4 * workers,
+                tick,
+                stop=interrupted,
+            )
+            if interrupted():
+                raise KeyboardInterrupt
 
-        yield from _windowed(submit, flights, 4 * workers, tick, stop=interrupted)
-        if interrupted():
-            raise KeyboardInterrupt
+        yield run
 
 
-def _processes(base, flights, outputs, *, workers, tick, **_) -> Iterator[dict | None]:
+@contextmanager
+def _processes(work: Work, *, workers, tick, **_):
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(
-        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(base,)
+        max_workers=workers, mp_context=context, initializer=_init_worker, initargs=(work,)
     ) as pool:
 
-        def submit(flight: Flight):
-            return pool.submit(_fly_in_worker, flight, outputs)
+        def run(tasks) -> Iterator[dict | None]:
+            try:
+                yield from _windowed(
+                    lambda task: pool.submit(_fly_in_worker, task), tasks, 4 * workers, tick
+                )
+            except BrokenProcessPool as err:
+                raise RuntimeError(
+                    f"a worker process died ({err}). Out of memory, or a script that calls "
+                    "study(executor='processes') without an `if __name__ == '__main__':` "
+                    "guard (workers are spawned and re-import the main module); the "
+                    "finished rows are kept, --resume continues"
+                ) from err
 
-        try:
-            yield from _windowed(submit, flights, 4 * workers, tick)
-        except BrokenProcessPool as err:
-            raise RuntimeError(
-                f"a worker process died ({err}). Out of memory, or a script that calls "
-                "study(executor='processes') without an `if __name__ == '__main__':` guard "
-                "(workers are spawned and re-import the main module); the finished rows "
-                "are kept, --resume continues"
-            ) from err
+        yield run
 
 
-def _dask(
-    base, flights, outputs, *, workers, scheduler, dask_local, tick, **_
-) -> Iterator[dict | None]:
+@contextmanager
+def _dask(work: Work, *, workers, scheduler, dask_local, tick, **_):
     from distributed import Client, LocalCluster
     from distributed import wait as dask_wait
 
@@ -330,30 +469,36 @@ def _dask(
         )
         client = Client(cluster)
     try:
-        base_future = client.scatter(base, broadcast=True)
+        work_future = client.scatter(work, broadcast=True)
         window = 4 * max(1, len(client.scheduler_info().get("workers", {})) or workers)
-        pending: set = set()
-        flights = iter(flights)
-        try:
-            while True:
-                while len(pending) < window:
-                    flight = next(flights, None)
-                    if flight is None:
-                        break
-                    pending.add(client.submit(_fly_task, flight, base_future, outputs, pure=False))
-                if not pending:
-                    return
-                try:
-                    done, pending = dask_wait(pending, timeout=tick, return_when="FIRST_COMPLETED")
-                except TimeoutError:
-                    yield None
-                    continue
-                pending = set(pending)
-                for future in done:
-                    yield future.result()
-        finally:
-            for future in pending:
-                future.cancel()
+
+        def run(tasks) -> Iterator[dict | None]:
+            pending: set = set()
+            tasks = iter(tasks)
+            try:
+                while True:
+                    while len(pending) < window:
+                        task = next(tasks, None)
+                        if task is None:
+                            break
+                        pending.add(client.submit(_fly_task, task, work_future, pure=False))
+                    if not pending:
+                        return
+                    try:
+                        done, pending = dask_wait(
+                            pending, timeout=tick, return_when="FIRST_COMPLETED"
+                        )
+                    except TimeoutError:
+                        yield None
+                        continue
+                    pending = set(pending)
+                    for future in done:
+                        yield future.result()
+            finally:
+                for future in pending:
+                    future.cancel()
+
+        yield run
     finally:
         client.close()
         if cluster is not None:

@@ -30,6 +30,16 @@ field and the line of its key)::
     summary = true
     region_times = true
     history_rate = 10.0     # optional: t, X, Y, joint angle at 10 Hz, as list columns
+    samples = false         # optional: every sample of the flight (sample_* list columns)
+
+    [refine]                # optional: adaptive refinement of a two-axis map
+    axes = ["initial.joint_angle_deg", "initial.launch_angle_deg"]  # two cross axes
+    depth = 3               # halvings: each axis interval gets 2**depth lattice steps
+    range_threshold_m = 500.0   # optional: also split cells whose ranges differ by more
+
+    [ladder]                # optional: screen at low fidelity, re-fly near the boundaries
+    screen_modes = 0        # modes per section of the screening flights
+    sample_fraction = 0.05  # and re-fly this fraction of the other screened points
 
 Every axis value is checked against the base case when the study is loaded (a value the
 case schema refuses is an error naming ``axes.N.values.M``); a drawn value outside the
@@ -63,7 +73,9 @@ __all__ = [
     "STUDY_VERSION",
     "Axis",
     "Draw",
+    "Ladder",
     "Outputs",
+    "Refine",
     "Study",
     "StudySpec",
     "base_case",
@@ -171,6 +183,30 @@ class Outputs(_Strict):
         allow_inf_nan=False,
         description="keep t, X, Y and the joint angle at this rate [Hz], as list columns",
     )
+    samples: bool = Field(
+        default=False,
+        description="keep the flight's own samples (t, X, Y, both pitch angles, the joint "
+        "angle and rate, the contact region) as list columns",
+    )
+
+
+class Refine(_Strict):
+    """Adaptive refinement of the map over two cross axes (see :mod:`.refine`)."""
+
+    axes: list[str] = Field(min_length=2, max_length=2, description="two cross axes' fields")
+    depth: int = Field(ge=1, le=12, description="halvings of each axis interval")
+    range_threshold_m: FiniteFloat | None = Field(
+        default=None, gt=0.0, description="split cells whose corner ranges differ by more"
+    )
+
+
+class Ladder(_Strict):
+    """The fidelity ladder: every point is screened with ``screen_modes`` modes per
+    section; the points next to a basin boundary of the screened map, and a seeded sample
+    of ``sample_fraction`` of the others, are flown again at the study's own fidelity."""
+
+    screen_modes: int = Field(default=0, ge=0, le=8)
+    sample_fraction: FiniteFloat = Field(default=0.05, ge=0.0, le=1.0)
 
 
 class StudySpec(_Strict):
@@ -186,6 +222,8 @@ class StudySpec(_Strict):
     axes: list[Axis] = Field(default_factory=list)
     draws: list[Draw] = Field(default_factory=list)
     outputs: Outputs = Outputs()
+    refine: Refine | None = None
+    ladder: Ladder | None = None
 
     @model_validator(mode="after")
     def _check(self) -> StudySpec:
@@ -214,15 +252,64 @@ class StudySpec(_Strict):
                 )
         if self.samples > 1 and not self.draws:
             raise field_error("samples", "samples > 1 needs [[draws]] (else they are repeats)")
+        if self.refine is not None:
+            self._check_refine()
+        for name in ("refine", "ladder"):
+            if getattr(self, name) is not None and not self.outputs.summary:
+                raise field_error(
+                    "outputs.summary", f"[{name}] compares the flights' summaries: keep them"
+                )
+        if self.ladder is not None:
+            for i, item in enumerate(self.axes + self.draws):
+                if item.field.startswith("sections.") and item.field.endswith(".n_modes"):
+                    raise field_error(
+                        "ladder",
+                        f"the ladder sets the modes of its screening flights; the study "
+                        f"varies {item.field} ({'axes' if i < len(self.axes) else 'draws'})",
+                    )
         n = self.samples
         for a in self.axes:
             if a.mode == "cross":
-                n *= len(a.points)
+                n *= self.lattice_size(a)
         if zipped:
             n *= len(zipped[0].points)
         if n > MAX_FLIGHTS:
             raise field_error("axes", f"the study has {n} flights; at most {MAX_FLIGHTS}")
         return self
+
+    def _check_refine(self) -> None:
+        refine = self.refine
+        if refine.axes[0] == refine.axes[1]:
+            raise field_error("refine.axes", "name two different axes")
+        if self.samples > 1 or self.draws:
+            raise field_error(
+                "refine", "refinement maps a grid; it takes no Monte Carlo samples or draws"
+            )
+        by_field = {a.field: a for a in self.axes}
+        for k, field in enumerate(refine.axes):
+            axis = by_field.get(field)
+            if axis is None:
+                raise field_error(f"refine.axes.{k}", f"{field!r} is not an axis of the study")
+            if axis.mode != "cross":
+                raise field_error(f"refine.axes.{k}", f"{field!r} is a zip axis; refine cross axes")
+            points = axis.points
+            if (
+                len(points) < 2
+                or not all(type(v) in (int, float) for v in points)
+                or not all(b > a for a, b in zip(points, points[1:], strict=False))
+            ):
+                raise field_error(
+                    f"refine.axes.{k}",
+                    f"{field!r} needs at least two numbers in increasing order to refine",
+                )
+
+    def lattice_size(self, axis: Axis) -> int:
+        """The points of a cross axis in the plan: its values, or with refinement its
+        lattice of ``(n - 1) * 2**depth + 1`` points."""
+        n = len(axis.points)
+        if self.refine is not None and axis.field in self.refine.axes:
+            return (n - 1) * 2**self.refine.depth + 1
+        return n
 
     @property
     def fields(self) -> list[str]:
@@ -270,6 +357,26 @@ def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], st
     return problems
 
 
+def screen_case(spec: StudySpec, base: Case) -> Case:
+    """The base case of the ladder's screening flights (``screen_modes`` per section)."""
+    m = spec.ladder.screen_modes
+    return base.with_changes(**{"sections.0.n_modes": m, "sections.1.n_modes": m})
+
+
+def ladder_problem(spec: StudySpec, base: Case) -> str | None:
+    """Why the ladder cannot screen this base case, if it cannot."""
+    m = spec.ladder.screen_modes
+    if all(s.n_modes == m for s in base.sections):
+        return f"the base case already has {m} modes per section; screening would re-fly it"
+    if base.initial.modal_displacement is not None or base.initial.modal_velocity is not None:
+        return "the base case sets modal initial conditions, which a screen cannot keep"
+    try:
+        screen_case(spec, base)
+    except CaseError as err:
+        return " ".join(str(err).split())
+    return None
+
+
 @dataclass(frozen=True)
 class Study:
     """A validated study and its base case (the case every flight changes)."""
@@ -303,10 +410,16 @@ def _validate(data, source, root, where) -> Study:
         spec = StudySpec.model_validate(data)
     except ValidationError as err:
         raise CaseError(
-            problem_message(f"invalid {kind} {source}", format_problems(err, where=where))
+            problem_message(
+                f"invalid {kind} {source}", format_problems(err, where=where, schema="study")
+            )
         ) from None
     base = base_case(spec, root)
     problems = _check_fields(spec, base)
+    if spec.ladder is not None:
+        problem = ladder_problem(spec, base)
+        if problem:
+            problems.append((("ladder", "screen_modes"), problem))
     if problems:
         lines = [f"  {where(loc) if where else ''}{'.'.join(loc)}: {msg}" for loc, msg in problems]
         raise CaseError(problem_message(f"invalid {kind} {source}", lines))

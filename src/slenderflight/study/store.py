@@ -4,7 +4,8 @@ A study directory holds::
 
     study.json               the spec, the base case (TOML), the flight count, the columns
                              and the package version; written once, atomically
-    part-000000.parquet      rows finished since the previous part (any order of index)
+    part-000000.parquet      rows finished since the previous part (any order of index;
+                             a row is keyed by its index and fidelity, "full" or "screen")
     part-000001.parquet      ...
     .slenderflight.lock      flock while a study runs there (a second one is refused)
 
@@ -53,18 +54,36 @@ SUMMARY_COLUMNS: dict[str, pa.DataType] = {
     "flight_time_s": pa.float64(),
     "impact_speed_m_s": pa.float64(),
     "final_joint_region": pa.string(),
+    "final_pitch_deg": pa.float64(),
+    "final_pitch_forward_deg": pa.float64(),
+    "final_joint_angle_deg": pa.float64(),
     "joint_switches": pa.int64(),
 }
+#: Seconds on each joint region over the flight, and after burn-out (the coast).
 REGION_COLUMNS: dict[str, pa.DataType] = {
     "time_lower_s": pa.float64(),
     "time_slack_s": pa.float64(),
     "time_upper_s": pa.float64(),
+    "coast_time_lower_s": pa.float64(),
+    "coast_time_slack_s": pa.float64(),
+    "coast_time_upper_s": pa.float64(),
 }
 HISTORY_COLUMNS: dict[str, pa.DataType] = {
     "history_t_s": pa.list_(pa.float64()),
     "history_x_m": pa.list_(pa.float64()),
     "history_y_m": pa.list_(pa.float64()),
     "history_joint_angle_rad": pa.list_(pa.float64()),
+}
+#: The flight's own samples (at its solver.sample_rate), SI and radians.
+SAMPLE_COLUMNS: dict[str, pa.DataType] = {
+    "sample_t_s": pa.list_(pa.float64()),
+    "sample_x_m": pa.list_(pa.float64()),
+    "sample_y_m": pa.list_(pa.float64()),
+    "sample_theta1_rad": pa.list_(pa.float64()),
+    "sample_theta2_rad": pa.list_(pa.float64()),
+    "sample_joint_angle_rad": pa.list_(pa.float64()),
+    "sample_joint_rate_rad_s": pa.list_(pa.float64()),
+    "sample_region": pa.list_(pa.int64()),
 }
 TAIL_COLUMNS: dict[str, pa.DataType] = {
     "wall_time_s": pa.float64(),
@@ -92,10 +111,12 @@ def columns(
     summary: bool = True,
     region_times: bool = True,
     histories: bool = False,
+    samples: bool = False,
 ) -> pa.Schema:
-    """The row schema: index, each varied field (by its values' type), status, message,
-    the outputs asked for, wall time, right-hand-side evaluations and package version."""
-    cols: list[tuple[str, pa.DataType]] = [("index", pa.int64())]
+    """The row schema: index, fidelity, each varied field (by its values' type), status,
+    message, the outputs asked for, wall time, right-hand-side evaluations and package
+    version."""
+    cols: list[tuple[str, pa.DataType]] = [("index", pa.int64()), ("fidelity", pa.string())]
     cols += [(name, _value_type(values)) for name, values in fields.items()]
     cols += [("status", pa.string()), ("message", pa.string())]
     if summary:
@@ -104,6 +125,8 @@ def columns(
         cols += list(REGION_COLUMNS.items())
     if histories:
         cols += list(HISTORY_COLUMNS.items())
+    if samples:
+        cols += list(SAMPLE_COLUMNS.items())
     cols += list(TAIL_COLUMNS.items())
     return pa.schema(cols)
 
@@ -126,14 +149,15 @@ def _to_pandas(table: pa.Table):
 
 def read_table(directory: str | Path):
     """Every finished row of the study in ``directory`` as a pandas DataFrame: the parts
-    concatenated, sorted by ``index``, one row per index."""
+    concatenated, sorted by ``index`` (then ``fidelity``), one row per index and fidelity."""
     directory = Path(directory)
     meta = json.loads((directory / STUDY_JSON).read_text(encoding="utf-8"))
     schema = pa.schema([(name, _type_of(t)) for name, t in meta["columns"]])
     tables = [pq.read_table(path, schema=schema) for _, path in _parts(directory)]
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     frame = _to_pandas(table)
-    frame = frame.sort_values("index", kind="stable").drop_duplicates("index", keep="first")
+    key = ["index", "fidelity"]
+    frame = frame.sort_values(key, kind="stable").drop_duplicates(key, keep="first")
     return frame.reset_index(drop=True)
 
 
@@ -141,8 +165,8 @@ _TYPES = {"int64": pa.int64(), "double": pa.float64(), "string": pa.string(), "b
 
 
 def _type_of(name: str) -> pa.DataType:
-    if name.startswith("list<"):
-        return pa.list_(pa.float64())
+    if name.startswith("list<"):  # "list<item: double>"
+        return pa.list_(_TYPES[name.split(":", 1)[1].strip(" >")])
     return _TYPES[name]
 
 
@@ -228,19 +252,21 @@ class Store:
             write_file_atomic(path, json.dumps(meta, indent=2) + "\n")
         self._next = parts[-1][0] + 1 if parts else 0
 
-    def finished_indices(self) -> set[int]:
-        """The indices with a row in a committed part."""
-        return set(self.finished_statuses())
-
-    def finished_statuses(self) -> dict[int, str]:
-        """The status of each index with a row in a committed part."""
-        done: dict[int, str] = {}
+    def finished_statuses(self) -> dict[tuple[int, str], str]:
+        """The status of each (index, fidelity) with a row in a committed part."""
+        done: dict[tuple[int, str], str] = {}
         for _, path in _parts(self.directory):
-            table = pq.read_table(path, columns=["index", "status"])
-            for index, status in zip(
-                table.column("index").to_pylist(), table.column("status").to_pylist(), strict=True
+            table = pq.read_table(path, columns=["index", "fidelity", "status"])
+            for key, status in zip(
+                zip(
+                    table.column("index").to_pylist(),
+                    table.column("fidelity").to_pylist(),
+                    strict=True,
+                ),
+                table.column("status").to_pylist(),
+                strict=True,
             ):
-                done.setdefault(index, status)
+                done.setdefault(key, status)
         return done
 
     def append(self, row: dict) -> None:
