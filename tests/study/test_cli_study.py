@@ -18,10 +18,13 @@ from slenderflight.cli import STUDY_EXECUTORS, main
 from slenderflight.study import read_table, study, study_from_toml
 from slenderflight.study.run import EXECUTORS
 
-# 120 flights of about 0.06 s each: several parts of rows (one a second) before the kill
-KILLED = SMALL.replace(
-    "values = [-0.8, 0.0, 0.8]", "values = [-0.8, -0.4, 0.0, 0.4, 0.8, 1.2]"
-).replace('range = "20:40:10"', 'range = "10:67:3"')
+# 48 whole flights (to impact) of about 0.2 s each: still flying when the first part of rows
+# is committed, on any machine (a part is due a second after the store opens)
+STOPPED = (
+    SMALL.replace('field = "solver.max_time"\nvalues = [2.0]\n\n[[axes]]\n', "")
+    .replace("values = [-0.8, 0.0, 0.8]", "values = [-0.8, -0.4, 0.0, 0.4]")
+    .replace('range = "20:40:10"', 'range = "10:65:5"')
+)
 
 
 def _cli(*args: str) -> list[str]:
@@ -39,7 +42,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     # compile (or load) the rigid flight's kernels here first, so that the subprocess finds
     # them in the Numba cache and starts flying at once
     sf.simulate(sf.assemble(sf.paper_case(0)), max_time=0.1)
-    path = write_study(tmp_path, KILLED)
+    path = write_study(tmp_path, STOPPED)
     out = tmp_path / "killed"
     proc = subprocess.Popen(
         _cli(str(path), "-o", str(out), "--executor", "serial"),
@@ -50,7 +53,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     try:
         deadline = time.monotonic() + 300.0
         while time.monotonic() < deadline and proc.poll() is None:
-            if len(list(out.glob("part-*.parquet"))) >= 2:
+            if list(out.glob("part-*.parquet")):
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "the study finished (or failed) before it could be killed"
@@ -59,7 +62,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         proc.wait()
     assert proc.returncode == -signal.SIGKILL
     before = read_table(out)
-    assert 0 < len(before) < 120, len(before)
+    assert 0 < len(before) < 48, len(before)
     assert before["index"].is_unique
 
     resumed = subprocess.run(
@@ -70,15 +73,15 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         timeout=300,
     )
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{len(before)}/120" in resumed.stderr  # the bar starts at the rows kept
+    assert f"{len(before)}/48" in resumed.stderr  # the bar starts at the rows kept
     after = read_table(out)
-    assert list(after["index"]) == list(range(120))
+    assert list(after["index"]) == list(range(48))
     assert not list(out.glob(".part-tmp-*"))
     # the rows from before the kill are kept as they were, wall time included
     kept = after.set_index("index").loc[before["index"]].reset_index()
     pd.testing.assert_frame_equal(kept, before)
     # and the whole table is the uninterrupted study's
-    whole = study(study_from_toml(KILLED), tmp_path / "whole", executor="threads", workers=2)
+    whole = study(study_from_toml(STOPPED), tmp_path / "whole", executor="threads", workers=2)
     pd.testing.assert_frame_equal(comparable(after), comparable(whole.table))
 
 
@@ -127,7 +130,7 @@ def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path)
     SIGINT part-way ends the study with its committed rows intact, none interrupted stored;
     --resume then gives the uninterrupted table."""
     sf.simulate(sf.assemble(sf.paper_case(0)), max_time=0.1)
-    path = write_study(tmp_path, KILLED)
+    path = write_study(tmp_path, STOPPED)
     out = tmp_path / "stopped"
     proc = subprocess.Popen(
         _cli(str(path), "-o", str(out), "--executor", "threads", "--workers", "2"),
@@ -141,7 +144,7 @@ def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path)
     try:
         deadline = time.monotonic() + 300.0
         while time.monotonic() < deadline and proc.poll() is None:
-            if len(list(out.glob("part-*.parquet"))) >= 2:
+            if list(out.glob("part-*.parquet")):
                 break
             time.sleep(0.02)
         assert proc.poll() is None, "the study finished (or failed) before Ctrl-C"
@@ -153,10 +156,10 @@ def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path)
     assert proc.returncode == 130, err
     assert "interrupted; the finished flights are kept" in err
     before = read_table(out)
-    assert 0 < len(before) < 120 and before["index"].is_unique
+    assert 0 < len(before) < 48 and before["index"].is_unique
     assert set(before["status"]) <= {"impact", "max_time"}
     assert main(["study", str(path), "-o", str(out), "--resume"]) == 0
-    whole = study(study_from_toml(KILLED), tmp_path / "whole", executor="threads", workers=2)
+    whole = study(study_from_toml(STOPPED), tmp_path / "whole", executor="threads", workers=2)
     pd.testing.assert_frame_equal(comparable(read_table(out)), comparable(whole.table))
 
 

@@ -98,6 +98,66 @@ def test_fill_is_exact_for_a_bilinear_range_and_keeps_flown_points():
     np.testing.assert_allclose(values, 3.0 + 2.0 * xx - 0.5 * yy + 0.25 * xx * yy, rtol=1e-13)
 
 
+def test_a_curved_boundary_that_crosses_a_coarse_cells_edge_is_followed():
+    """Reference: a region B that enters the unsplit level-0 cell (0..4, 0..4) through its
+    edge without touching its corners (all A): once the finer neighbour's corner at (4, 2)
+    is flown and disagrees, the cell is split, and the fill is right everywhere (worked by
+    hand: every point of this 9 x 5 lattice ends up flown or filled correctly)."""
+    refinement = Refinement((9, 5), (0, 1), 2)
+
+    def region(i, j):
+        return "B" if (i >= 1 and 1 <= j <= 3) or i >= 7 else "A"
+
+    x = np.arange(9)
+    y = np.arange(5)
+    known, _ = _synthetic(refinement, lambda i, j: Outcome("impact", region(i, j), 0.0), x, y)
+    labels = np.full((9, 5), None, dtype=object)
+    flown = np.zeros((9, 5), dtype=bool)
+    for index, outcome in known.items():
+        labels.flat[index] = outcome.region
+        flown.flat[index] = True
+    fill(refinement, {"final_joint_region": labels}, flown, known.__getitem__)
+    truth = np.array([[region(i, j) for j in range(5)] for i in range(9)], dtype=object)
+    np.testing.assert_array_equal(labels, truth)
+
+
+def test_a_circular_basin_is_found_within_one_finest_cell():
+    """Reference: a disc of radius 0.3 about (0.55, 0.45) on [0, 1]^2, larger than a
+    level-0 cell: every point the refined map gets wrong lies within one finest cell
+    (diagonal) of the circle, with fewer evaluations than the lattice."""
+    depth, n0 = 4, 5
+    n = (n0 - 1) * 2**depth + 1
+    x = y = np.linspace(0.0, 1.0, n)
+
+    def inside(xv, yv):
+        return np.hypot(xv - 0.55, yv - 0.45) < 0.3
+
+    refinement = Refinement((n, n), (0, 1), depth)
+    truth_of = lambda xv, yv: Outcome("impact", "upper" if inside(xv, yv) else "lower", 0.0)  # noqa: E731
+    known, calls = _synthetic(refinement, truth_of, x, y)
+    assert len(calls) < 0.3 * n * n
+    labels = np.full((n, n), None, dtype=object)
+    flown = np.zeros((n, n), dtype=bool)
+    for index, outcome in known.items():
+        labels.flat[index] = outcome.region
+        flown.flat[index] = True
+    fill(refinement, {"final_joint_region": labels}, flown, known.__getitem__)
+    xx, yy = np.meshgrid(x, y, indexing="ij")
+    truth = np.where(inside(xx, yy), "upper", "lower")
+    wrong = labels != truth
+    gap = np.abs(np.hypot(xx - 0.55, yy - 0.45) - 0.3)
+    assert (gap[wrong] <= np.sqrt(2) * (x[1] - x[0]) + 1e-12).all()
+
+
+def test_the_ladder_boundary_ignores_the_sample_axis():
+    """Reference: Monte Carlo samples of one grid point are not neighbours (docs: "along
+    some grid dimension"); along the grid axis they are."""
+    labels = np.array([["U", "L", "L", "U", "U", "U"]], dtype=object)
+    assert not boundary_mask(labels, axes=1).any()
+    two = np.array([[["U"], ["L"]]], dtype=object)  # (1, 2, 1): a grid axis of two points
+    assert boundary_mask(two, axes=2).all()
+
+
 def test_a_range_threshold_splits_cells_whose_ranges_differ():
     """Reference: the rule of the module docstring, case by case."""
     same = [Outcome("impact", "upper", r) for r in (1.0, 2.0, 3.0, 4.0)]
@@ -200,11 +260,53 @@ def test_refinement_refuses_monte_carlo_and_unsorted_axes():
         study_from_toml(no_summary)
 
 
-def test_ladder_errors_name_the_field():
+def test_refining_an_integer_field_is_an_error_naming_it():
+    """Reference: a refined axis also takes the values between the given ones; an integer
+    field (n_elements) cannot, so the study is refused at load, not flown as errors."""
+    text = REFINED.replace(
+        'field = "thrust.force"\nvalues = [3000.0]',
+        'field = "sections.0.n_elements"\nvalues = [20, 40]',
+    )
+    text = text.replace(
+        'axes = ["initial.joint_angle_deg", "initial.launch_angle_deg"]',
+        'axes = ["sections.0.n_elements", "initial.launch_angle_deg"]',
+    )
+    with pytest.raises(CaseError, match="refine.axes.0.*sections.0.n_elements = 30.0"):
+        study_from_toml(text)
+
+
+def test_a_ctrl_c_during_the_last_flight_of_a_level_stops_the_study(tmp_path, monkeypatch):
+    """Reference: the contract of docs/studies.md (an interrupted flight is not stored and
+    the study ends with KeyboardInterrupt): a SIGINT that lands while the last flight of the
+    first level flies stops the serial executor, not a KeyError later."""
+    import os
+    import signal
+
+    from slenderflight.study import run as run_module
+
+    fly = run_module.Work.fly
+    plan = Plan.of(study_from_toml(REFINED).spec)
+    last = max(plan.refinement.points(plan.refinement.initial_cells()))
+
+    def interrupting(self, task, cancel=None):
+        if task[0].index == last:
+            os.kill(os.getpid(), signal.SIGINT)
+        return fly(self, task, cancel)
+
+    monkeypatch.setattr(run_module.Work, "fly", interrupting)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    with pytest.raises(KeyboardInterrupt):
+        study(study_from_toml(REFINED), tmp_path / "s", executor="serial")
+    assert last not in set(open_study(tmp_path / "s").table["index"])
+
     """Reference: a ladder screens with fewer modes; it cannot screen a base case that
     already has them, nor a study that varies the mode count itself."""
-    with pytest.raises(CaseError, match="ladder.screen_modes.*already has 0 modes"):
+    with pytest.raises(CaseError, match="ladder.screen_modes.*fewer modes"):
         study_from_toml(REFINED + "[ladder]\nscreen_modes = 0\n")
+    with pytest.raises(CaseError, match="ladder.screen_modes.*fewer modes"):  # a finer screen
+        study_from_toml(
+            REFINED.replace("base_modes = 0", "base_modes = 1") + "[ladder]\nscreen_modes = 2\n"
+        )
     varied = REFINED.replace(
         '[[axes]]\nfield = "thrust.force"',
         '[[axes]]\nfield = "sections.0.n_modes"\nvalues = [1]\n[[axes]]\nfield = "thrust.force"',

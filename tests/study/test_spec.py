@@ -141,3 +141,21 @@ def test_parse_range_includes_stop_on_the_grid():
     for bad in ("1:2", "a:b:c", "0:1:0", "0:nan:1"):
         with pytest.raises(ValueError, match="start:stop:step"):
             parse_range(bad)
+
+
+def test_every_packaged_example_study_loads():
+    """Reference: the examples the README and docs/studies.md name; the refined example is
+    the 161 x 161 lattice of the worked map, the ladder example screens with rigid
+    sections below the paper's two modes."""
+    from importlib import resources
+
+    from slenderflight.study import Plan, load_study
+
+    folder = resources.files("slenderflight.study") / "examples"
+    names = sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
+    assert names == ["table7_ladder.toml", "table7_map.toml", "table7_refined.toml"]
+    plans = {name: Plan.of(load_study(str(folder / name)).spec) for name in names}
+    assert plans["table7_refined.toml"].shape == (1, 1, 161, 161)
+    ladder = load_study(str(folder / "table7_ladder.toml"))
+    assert ladder.spec.ladder.screen_modes == 0
+    assert [s.n_modes for s in ladder.base.sections] == [2, 2]

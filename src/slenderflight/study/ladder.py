@@ -25,11 +25,12 @@ OK_STATUSES = ("impact", "max_time")
 __all__ = ["LADDER_SPAWN_KEY", "boundary_mask", "ladder_report", "refly"]
 
 
-def boundary_mask(labels: np.ndarray) -> np.ndarray:
+def boundary_mask(labels: np.ndarray, axes: int | None = None) -> np.ndarray:
     """True at every point of the grid-shaped object array ``labels`` whose neighbour along
-    some dimension has another label (None, a missing or failed point, is a label too)."""
+    one of its first ``axes`` dimensions (default: all) has another label (None, a missing
+    or failed point, is a label too). A Monte Carlo sample axis is not a neighbourhood."""
     mask = np.zeros(labels.shape, dtype=bool)
-    for axis in range(labels.ndim):
+    for axis in range(labels.ndim if axes is None else axes):
         if labels.shape[axis] < 2:
             continue
         lo = [slice(None)] * labels.ndim
@@ -52,7 +53,7 @@ def refly(plan: Plan, table) -> tuple[list[int], list[int]]:
     ladder = plan.spec.ladder
     data, flown = filled_arrays(plan, table, SCREEN)
     labels = _labels(data, len(plan)).reshape(_shape(plan))
-    near = (boundary_mask(labels).ravel() & flown).nonzero()[0]
+    near = (boundary_mask(labels, len(plan.shape)).ravel() & flown).nonzero()[0]
     status = data.get("status", np.full(len(plan), None, dtype=object))
     ok = np.isin(status, OK_STATUSES)
     others = (flown & ok & ~np.isin(np.arange(len(plan)), near)).nonzero()[0]
@@ -69,10 +70,13 @@ def _compare(indices, screen, full) -> dict:
     differ = [
         i for i in pairs if (screen[i].region, screen[i].status) != (full[i].region, full[i].status)
     ]
-    rel = [
+    rel = [  # flights that went as planned at both fidelities
         abs(full[i].range_m - screen[i].range_m) / abs(full[i].range_m)
         for i in pairs
-        if full[i].range_m and screen[i].range_m is not None
+        if full[i].status in OK_STATUSES
+        and screen[i].status in OK_STATUSES
+        and full[i].range_m
+        and screen[i].range_m is not None
     ]
     return {
         "flown": len(pairs),
@@ -87,7 +91,8 @@ def _compare(indices, screen, full) -> dict:
 def ladder_report(plan: Plan, table) -> dict:
     """How the two fidelities compare where both were flown: per group (near a boundary,
     sampled elsewhere, all) the points flown at both, how many differ in final joint region
-    or status, and the relative range difference (median, max)."""
+    or status, and the relative range difference (median, max) over the pairs that both
+    ended as planned."""
     near, sampled = refly(plan, table)
     screen, full = outcomes(table, SCREEN), outcomes(table, FULL)
     return {

@@ -76,7 +76,9 @@ def grid_arrays(plan: Plan, table, fidelity: str) -> tuple[dict[str, np.ndarray]
             values[where] = column.to_numpy(dtype=float, na_value=np.nan)
         else:
             values = np.full(n, None, dtype=object)
-            values[where] = column.to_numpy(dtype=object)
+            found = column.to_numpy(dtype=object)
+            found[column.isna().to_numpy()] = None  # pandas may give NaN for a missing str
+            values[where] = found
         data[name] = values
     flown = np.zeros(n, dtype=bool)
     flown[where] = True

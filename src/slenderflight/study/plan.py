@@ -74,21 +74,23 @@ def draw_values(spec: StudySpec, index: int) -> dict[str, float]:
 
 def _lattice(spec: StudySpec, axis: Axis) -> list:
     """The points of a cross axis: its values, or for a refined axis the lattice with
-    ``2**depth`` steps between consecutive values (``a + (b - a) * k / 2**depth``, to 12
-    significant digits)."""
+    ``2**depth`` steps between consecutive values (the given values as given, the points
+    ``a + (b - a) * k / 2**depth`` between them to 12 significant digits)."""
     points = axis.points
     if spec.refine is None or axis.field not in spec.refine.axes:
         return points
     steps = 2**spec.refine.depth
-    out = []
+    out: list = []
     for a, b in zip(points, points[1:], strict=False):
-        out.extend(float(a + (b - a) * (k / steps)) for k in range(steps))
-    out.append(float(points[-1]))
-    # to 12 significant digits, as ranges are, so that 0.4 reads as 0.4 (unless that
-    # would merge lattice points)
-    rounded = [float(f"{v:.12g}") for v in out]
-    if all(q > p for p, q in zip(rounded, rounded[1:], strict=False)):
-        return rounded
+        # the given value, then the points between, to 12 significant digits as ranges
+        # are (0.4 reads as 0.4) unless that would merge two of them
+        between = [a + (b - a) * (k / steps) for k in range(1, steps)]
+        rounded = [float(f"{v:.12g}") for v in between]
+        ladder = [a, *rounded, b]
+        if not all(q > p for p, q in zip(ladder, ladder[1:], strict=False)):
+            rounded = between
+        out += [a, *rounded]
+    out.append(points[-1])
     return out
 
 

@@ -11,10 +11,14 @@ points: the edge midpoints and the centre) when its corners *disagree*:
 * a range threshold is given and the corners' ranges differ by more than it (or a range
   is missing at one corner only).
 
-Cells of one step (``h = 1``) are not split. Every other dimension of the study (a
-thrust axis, say) is a separate map, refined on its own. The decisions depend on the
-flown outcomes only, so a resumed or repeated study refines the same cells, and
-:meth:`Refinement.leaves` replays them from the store.
+Cells of one step (``h = 1``) are not split. A cell that was not split is looked at again
+after each later round: when a point flown since on one of its edges (a corner of a finer
+neighbour) disagrees with its corners, it is split too, so a curved boundary that leaves a
+coarse cell's corners on one side but crosses its edge is followed. Every other dimension
+of the study (a thrust axis, say) is a separate map, refined on its own. The decisions depend on the
+flown outcomes and on which points were asked for in which round, so a resumed or
+repeated study refines the same cells, and :meth:`Refinement.leaves` replays them from the
+store.
 
 A point inside a leaf cell that was not flown is filled from the cell's corners
 (:func:`fill`): bilinear in the lattice (so in the axis values) for the numeric outcomes;
@@ -149,13 +153,57 @@ class Refinement:
         return [Cell(cell.outer, cell.i + di, cell.j + dj, k) for di in (0, k) for dj in (0, k)]
 
     # ------------------------------------------------------------------ decisions
-    def split(self, cells: Iterable[Cell], outcome: Callable[[int], Outcome]) -> list[Cell]:
-        """The children of every cell of ``cells`` that is split."""
-        out = []
-        for cell in cells:
-            if cell.h > 1 and disagree(map(outcome, self.corners(cell)), self.threshold):
-                out.extend(self.children(cell))
-        return out
+    def _edges(self, cell: Cell) -> list[int]:
+        """The lattice points on the edges of ``cell``, corners excluded."""
+        i, j, h = cell.i, cell.j, cell.h
+        points = []
+        for k in range(1, h):
+            points += [
+                self.index(cell.outer, i + k, j),
+                self.index(cell.outer, i + k, j + h),
+                self.index(cell.outer, i, j + k),
+                self.index(cell.outer, i + h, j + k),
+            ]
+        return points
+
+    def _splits(self, cell: Cell, outcome, requested: set[int]) -> bool:
+        """Whether ``cell`` is split: its corners disagree, or a point already asked for on
+        one of its edges (a corner of a finer neighbour) disagrees with them."""
+        if cell.h == 1:
+            return False
+        corners = [outcome(p) for p in self.corners(cell)]
+        if disagree(corners, self.threshold):
+            return True
+        return any(
+            disagree(corners + [outcome(p)], self.threshold)
+            for p in self._edges(cell)
+            if p in requested
+        )
+
+    def _rounds(
+        self,
+        outcome: Callable[[int], Outcome],
+        evaluate: Callable[[list[int]], None] | None = None,
+    ) -> tuple[list[Cell], set[int], int]:
+        """Refine round by round: the corners of the round's cells are asked for (and with
+        ``evaluate`` flown); then every cell of the round, and every leaf of an earlier
+        round, that :meth:`_splits` is replaced by its four children, which make the next
+        round. Returns the leaves, the points asked for, and the number of rounds."""
+        active, leaves = self.initial_cells(), []
+        requested: set[int] = set()
+        rounds = 0
+        while active:
+            points = self.points(active)
+            if evaluate is not None:
+                evaluate(points)
+            requested.update(points)
+            rounds += 1
+            split, kept = [], []
+            for cell in leaves + active:
+                (split if self._splits(cell, outcome, requested) else kept).append(cell)
+            leaves = kept
+            active = [child for cell in split for child in self.children(cell)]
+        return leaves, requested, rounds
 
     def run(
         self,
@@ -163,30 +211,17 @@ class Refinement:
         outcome: Callable[[int], Outcome],
     ) -> int:
         """Refine: ``evaluate(indices)`` must make ``outcome(i)`` known for each of them
-        (it is given every corner of the level, flown or not). Returns the levels run."""
-        cells = self.initial_cells()
-        level = 0
-        while cells:
-            evaluate(self.points(cells))
-            if level == self.depth:
-                break
-            cells = self.split(cells, outcome)
-            level += 1
-        return level + 1
+        (it is given every corner of the round, flown or not). Returns the rounds run."""
+        return self._rounds(outcome, evaluate)[2]
 
     def leaves(self, outcome: Callable[[int], Outcome]) -> list[Cell]:
         """The cells that were not split, replayed from the outcomes (KeyError if a point
         the refinement needed is missing)."""
-        leaves, cells = [], self.initial_cells()
-        while cells:
-            split = []
-            for cell in cells:
-                if cell.h > 1 and disagree(map(outcome, self.corners(cell)), self.threshold):
-                    split.extend(self.children(cell))
-                else:
-                    leaves.append(cell)
-            cells = split
-        return leaves
+        return self._rounds(outcome)[0]
+
+    def requested(self, outcome: Callable[[int], Outcome]) -> set[int]:
+        """Every point the refinement asks for, replayed (KeyError if one is missing)."""
+        return self._rounds(outcome)[1]
 
 
 def fill(

@@ -22,6 +22,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import time
+from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor
 from concurrent.futures import wait as futures_wait
@@ -107,6 +108,29 @@ def fly_row(
     return row
 
 
+class SectionCache(OrderedDict):
+    """A worker's assembled sections (:func:`~slenderflight.assembly.assemble`), the
+    ``maxsize`` used last kept: a study over a section field keeps memory bounded."""
+
+    def __init__(self, maxsize: int = 64) -> None:
+        super().__init__()
+        self.maxsize = maxsize
+
+    def __getitem__(self, key):
+        value = super().__getitem__(key)
+        self.move_to_end(key)
+        return value
+
+    def __setitem__(self, key, value) -> None:
+        super().__setitem__(key, value)
+        self.move_to_end(key)
+        while len(self) > self.maxsize:
+            self.popitem(last=False)
+
+    def __reduce__(self):  # sent to workers empty: each worker fills its own
+        return (SectionCache, (self.maxsize,))
+
+
 @dataclass
 class Work:
     """What every worker holds once: the base case of each fidelity, the outputs, and the
@@ -114,7 +138,7 @@ class Work:
 
     bases: dict[str, Case]
     outputs: Outputs
-    sections: dict = field(default_factory=dict)
+    sections: SectionCache = field(default_factory=SectionCache)
 
     def fly(self, task: tuple[Flight, str], cancel: Callable[[], bool] | None = None) -> dict:
         """The row of ``task`` = (flight, fidelity)."""
@@ -187,8 +211,24 @@ class StudyResult:
 
     @property
     def complete(self) -> bool:
-        """Whether every flight of the plan has a row."""
-        return len(self.table) == len(self.plan)
+        """Whether every flight the study asks for has a row: every point of a plain grid;
+        for a refined study every point its refinement asks for (replayed from the rows);
+        with a ladder, the full-fidelity flights it chooses too."""
+        plan, table = self.plan, self.table
+        first = SCREEN if plan.spec.ladder is not None else FULL
+        have = set(table.loc[table["fidelity"] == first, "index"])
+        if plan.refinement is None:
+            if len(have) != len(plan):
+                return False
+        else:
+            try:
+                plan.refinement.requested(outcomes(table, first).__getitem__)
+            except KeyError:
+                return False
+        if plan.spec.ladder is None:
+            return True
+        near, sampled = refly(plan, table)
+        return set(near + sampled) <= set(table.loc[table["fidelity"] == FULL, "index"])
 
     @property
     def failed(self) -> Any:
@@ -345,12 +385,14 @@ class _Flights:
         self.total = max(self.total, self.done + len(todo))
         self._report()
         tasks = ((self.plan.flight(i), fidelity) for i in todo)
+        interrupted = False
         for row in self.run(tasks):
             if row is None:  # nothing finished for a while: commit what is buffered
                 self.store.tick()
                 continue
             if row["status"] == Status.INTERRUPTED.name.lower():
-                continue  # flown again on resume
+                interrupted = True  # flown again on resume
+                continue
             self.store.append(row)
             summary = row.get("range_m")
             self.outcomes[(row["index"], fidelity)] = Outcome(
@@ -361,6 +403,8 @@ class _Flights:
             self.done += 1
             self.failed += row["status"] not in OK_STATUSES
             self._report()
+        if interrupted:  # whichever executor: a level is never left with a flight missing
+            raise KeyboardInterrupt
 
 
 # ---------------------------------------------------------------- executors
@@ -377,6 +421,8 @@ def _serial(work: Work, *, tick, **_):
                 if interrupted():
                     raise KeyboardInterrupt
                 yield work.fly(task, cancel=interrupted)
+            if interrupted():  # during the last flight
+                raise KeyboardInterrupt
 
         yield run
 

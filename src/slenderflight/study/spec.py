@@ -351,6 +351,11 @@ def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], st
             for value in axis.points:
                 if not trial(("axes", str(i), "range"), axis.field, value):
                     break
+    if spec.refine is not None:  # the refined axes also take the values between theirs
+        for k, field in enumerate(spec.refine.axes):
+            axis = next(a for a in spec.axes if a.field == field)
+            a, b = axis.points[:2]
+            trial(("refine", "axes", str(k)), field, float(a + (b - a) / 2))
     for i, draw in enumerate(spec.draws):
         value = draw.mean if draw.mean is not None else (draw.low + draw.high) / 2.0
         trial(("draws", str(i), "field"), draw.field, value)
@@ -366,8 +371,12 @@ def screen_case(spec: StudySpec, base: Case) -> Case:
 def ladder_problem(spec: StudySpec, base: Case) -> str | None:
     """Why the ladder cannot screen this base case, if it cannot."""
     m = spec.ladder.screen_modes
-    if all(s.n_modes == m for s in base.sections):
-        return f"the base case already has {m} modes per section; screening would re-fly it"
+    if any(s.n_modes <= m for s in base.sections):
+        modes = [s.n_modes for s in base.sections]
+        return (
+            f"the screen must have fewer modes than the study's flights; the base case has "
+            f"{modes} modes per section and the screen {m}"
+        )
     if base.initial.modal_displacement is not None or base.initial.modal_velocity is not None:
         return "the base case sets modal initial conditions, which a screen cannot keep"
     try:
