@@ -37,7 +37,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from slenderflight.atmosphere import density_table
+from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Section
 from slenderflight.modes import SectionModes, section_modes
 from slenderflight.state import StateLayout
@@ -81,7 +81,14 @@ class ModelArrays(NamedTuple):
     lift_phi_slope: np.ndarray
     gravity: float
     reference_area: float
-    drag_coefficient: float
+    drag_mach: np.ndarray  # (n,) Mach points of the zero-lift drag (one point: constant)
+    drag_cd: np.ndarray  # (1, n) CD on S there
+    drag_on: float  # 1 when some CD is positive
+    lift_mach: np.ndarray  # (m,) Mach points of the lift-slope factors
+    lift_scale: np.ndarray  # (2, m) factor on each section's lift slopes
+    mach_on: float  # 1 when a load depends on the Mach number
+    sound_altitude: np.ndarray  # speed of sound table [m], [m/s]
+    sound_speed: np.ndarray
     aero_on: float
     joint_stiffness: float
     joint_half_width: float
@@ -235,6 +242,18 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
 
     altitude, density, scale_height = density_table(case.aerodynamics)
     aero = case.aerodynamics
+    sound_altitude, sound_speed = sound_speed_table(aero)
+    if aero.drag_mach is None:
+        drag_mach, drag_cd = np.array([0.0]), np.array([[float(aero.drag_coefficient)]])
+    else:
+        drag_mach = np.array(aero.drag_mach.mach)
+        drag_cd = np.array([aero.drag_mach.cd], dtype=float)
+    if aero.lift_mach_scale is None:
+        lift_mach, lift_scale = np.array([0.0]), np.ones((2, 1))
+    else:
+        scale = aero.lift_mach_scale
+        lift_mach = np.array(scale.mach)
+        lift_scale = np.array([scale.aft, scale.forward], dtype=float)
     thrust = case.thrust
     arrays = ModelArrays(
         n_modes=np.array(layout.n_modes, dtype=np.int64),
@@ -261,7 +280,14 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         lift_phi_slope=mat(lambda i, j: i.lift_phi_slope),
         gravity=float(case.gravity),
         reference_area=float(aero.reference_area),
-        drag_coefficient=float(aero.drag_coefficient),
+        drag_mach=drag_mach,
+        drag_cd=drag_cd,
+        drag_on=1.0 if (drag_cd > 0.0).any() else 0.0,
+        lift_mach=lift_mach,
+        lift_scale=lift_scale,
+        mach_on=1.0 if aero.uses_mach else 0.0,
+        sound_altitude=sound_altitude,
+        sound_speed=sound_speed,
         aero_on=1.0 if aero.enabled else 0.0,
         joint_stiffness=float(case.joint.stiffness),
         joint_half_width=case.joint.half_width_rad,
@@ -296,7 +322,9 @@ _SOURCES = {
 _SCALAR_SOURCES = {
     "gravity": "gravity",
     "reference_area": "aerodynamics.reference_area",
-    "drag_coefficient": "aerodynamics.drag_coefficient",
+    "drag_cd": "aerodynamics.drag_coefficient",
+    "lift_scale": "aerodynamics.lift_mach_scale",
+    "sound_speed": "aerodynamics.speed_of_sound",
     "joint_stiffness": "joint.stiffness",
     "joint_half_width": "joint.freeplay_total_deg",
     "joint_offset": "joint.offset_deg",

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from slenderflight.case import Aerodynamics
+from slenderflight.case import ISA_SEA_LEVEL_SPEED_OF_SOUND, Aerodynamics
 
 ISA_TOP = 81_000.0
 ISA_BOTTOM = -1_000.0
@@ -33,6 +33,36 @@ def density_table(aero: Aerodynamics) -> tuple[np.ndarray, np.ndarray, float]:
     density = np.asarray(Atmosphere(altitude).density, dtype=float)
     scale_height = (altitude[-1] - altitude[-2]) / math.log(density[-2] / density[-1])
     return altitude, density, float(scale_height)
+
+
+def sound_speed_table(aero: Aerodynamics) -> tuple[np.ndarray, np.ndarray]:
+    """Return ``(altitude [m], speed of sound [m/s])``: the constant atmosphere's
+    ``speed_of_sound`` (ISA sea level if not given), or the ISA's on the density table's
+    altitudes (its top value held above it: the ISA is isothermal there, 186.9 K)."""
+    if aero.atmosphere == "constant":
+        a = ISA_SEA_LEVEL_SPEED_OF_SOUND if aero.speed_of_sound is None else aero.speed_of_sound
+        return np.array([0.0, 1.0]), np.array([a, a])
+    from ambiance import Atmosphere
+
+    altitude = np.linspace(ISA_BOTTOM, ISA_TOP, 821)
+    return altitude, np.asarray(Atmosphere(altitude).speed_of_sound, dtype=float)
+
+
+@njit(cache=True, inline="always")
+def table_at(x, xs, ys, row):
+    """Row ``row`` of ``ys`` against the increasing ``xs``, linear between points, the end
+    values beyond them, at ``x`` (real or complex: the interval is found from the real
+    part, so a complex step differentiates the table's line). One point is a constant.
+    (A row index, not a row view: the right-hand side runs without reference counting.)"""
+    n = xs.size
+    if n == 1 or x.real <= xs[0]:
+        return ys[row, 0] + 0.0 * x
+    if x.real >= xs[n - 1]:
+        return ys[row, n - 1] + 0.0 * x
+    j = 0
+    while xs[j + 1] <= x.real:
+        j += 1
+    return ys[row, j] + (ys[row, j + 1] - ys[row, j]) / (xs[j + 1] - xs[j]) * (x - xs[j])
 
 
 @njit(cache=True, inline="always")

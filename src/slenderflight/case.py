@@ -66,6 +66,12 @@ MAX_GRAVITY = 1e3
 REFERENCE_AREA_RANGE = (1e-6, 1e3)
 MAX_DENSITY = 1e3
 MAX_DRAG_COEFFICIENT = 100.0
+#: Largest Mach number of a Mach table, and largest lift-slope factor.
+MAX_MACH = 50.0
+MAX_LIFT_SCALE = 100.0
+#: Speed of sound bounds [m/s]; the ISA sea-level value for atmosphere = "constant".
+SPEED_OF_SOUND_RANGE = (1.0, 1e4)
+ISA_SEA_LEVEL_SPEED_OF_SOUND = 340.294
 #: Thrust [N], burn time [s] and misalignment frequency [rad/s].
 MAX_THRUST = 1e9
 MAX_BURN_TIME = 1e6
@@ -303,6 +309,61 @@ class Joint(_Strict):
         return math.radians(self.offset_deg)
 
 
+class _MachTable(_Strict):
+    """Values against Mach number: linear between the points, the end values beyond them
+    (one point: a constant). ``mach`` strictly increasing."""
+
+    mach: list[_bounded(0.0, MAX_MACH)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="Mach numbers"
+    )
+
+    def _check_lengths(self, **columns: list) -> None:
+        for i in range(1, len(self.mach)):
+            if self.mach[i] <= self.mach[i - 1]:
+                raise field_error(
+                    f"mach.{i}",
+                    f"mach must be strictly increasing (got {self.mach[i]!r} after "
+                    f"{self.mach[i - 1]!r})",
+                )
+        for name, values in columns.items():
+            if len(values) != len(self.mach):
+                raise field_error(
+                    name,
+                    f"mach has {len(self.mach)} points but {name} has {len(values)}; they "
+                    "must have the same length",
+                )
+
+
+class DragTable(_MachTable):
+    """Zero-lift drag coefficient on S against Mach number (the form RocketPy and
+    OpenRocket users have: Mach, CD)."""
+
+    cd: list[_bounded(0.0, MAX_DRAG_COEFFICIENT)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="CD on S at each Mach"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> DragTable:
+        self._check_lengths(cd=self.cd)
+        return self
+
+
+class LiftMachScale(_MachTable):
+    """A factor on each section's lift-slope table against Mach number."""
+
+    aft: list[_bounded(0.0, MAX_LIFT_SCALE)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="factor on the aft section"
+    )
+    forward: list[_bounded(0.0, MAX_LIFT_SCALE)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="factor on the forward one"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> LiftMachScale:
+        self._check_lengths(aft=self.aft, forward=self.forward)
+        return self
+
+
 class Aerodynamics(_Strict):
     """Quasi-steady strip aerodynamics and the atmosphere."""
 
@@ -316,7 +377,37 @@ class Aerodynamics(_Strict):
     drag_coefficient: _bounded(0.0, MAX_DRAG_COEFFICIENT) = Field(
         default=0.0, description="zero-lift drag coefficient on S, acting at the joint"
     )
+    drag_mach: DragTable | None = Field(
+        default=None, description="zero-lift drag coefficient against Mach (instead of it)"
+    )
+    lift_mach_scale: LiftMachScale | None = Field(
+        default=None, description="factor on each section's lift-slope table against Mach"
+    )
+    speed_of_sound: _bounded(*SPEED_OF_SOUND_RANGE) | None = Field(
+        default=None,
+        description="for atmosphere='constant' [m/s] (default the ISA sea-level 340.294); "
+        "the ISA atmosphere gives its own",
+    )
     enabled: bool = True
+
+    @model_validator(mode="after")
+    def _check_mach(self) -> Aerodynamics:
+        if self.drag_mach is not None and self.drag_coefficient > 0.0:
+            raise field_error(
+                "drag_mach", "give drag_coefficient or drag_mach (a table over Mach), not both"
+            )
+        if self.speed_of_sound is not None and self.atmosphere != "constant":
+            raise field_error(
+                "speed_of_sound",
+                "the ISA atmosphere gives the speed of sound by altitude; speed_of_sound is "
+                "for atmosphere = 'constant'",
+            )
+        return self
+
+    @property
+    def uses_mach(self) -> bool:
+        """Whether a Mach table is given (the loads then follow the flight's Mach number)."""
+        return self.drag_mach is not None or self.lift_mach_scale is not None
 
 
 class Thrust(_Strict):

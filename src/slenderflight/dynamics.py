@@ -19,7 +19,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from slenderflight.atmosphere import density_at
+from slenderflight.atmosphere import density_at, table_at
 from slenderflight.joint import EXACT, joint_energy, joint_moment
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -75,6 +75,10 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         q[1].real, p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
     )
     qs = 0.5 * rho * p.reference_area
+    speed = np.sqrt(vx * vx + vy * vy)
+    mach = 0.0 * speed
+    if p.mach_on > 0.0:
+        mach = speed / density_at(q[1].real, p.sound_altitude, p.sound_speed, np.inf)
     m_total = p.mass[0] + p.mass[1]
     mass[0, 0] = m_total
     mass[1, 1] = m_total
@@ -130,14 +134,18 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         f[k] -= 2.0 * thd * e_m_ed
         # gravity (Eq. G)
         f[k] -= g * (sg * gm * c - ie * s)
-        # aerodynamics, quasi-steady strips (Eq. A)
+        # aerodynamics, quasi-steady strips (Eq. A); with Mach-dependent lift slopes the
+        # section's slopes scale by its factor at the flight's Mach number
+        qs_j = qs
+        if p.mach_on > 0.0:
+            qs_j = qs * table_at(mach, p.lift_mach, p.lift_scale, j)
         u_ax = vx * c + vy * s
         v_n = -vx * s + vy * c
         uu = u_ax * u_ax
-        normal = qs * (
+        normal = qs_j * (
             uu * sg * r_eta - u_ax * (v_n * p.lift[j] + sg * thd * p.lift_moment[j] + p_etad)
         )
-        moment = qs * (
+        moment = qs_j * (
             uu * sg * s_eta
             - u_ax * (v_n * p.lift_moment[j] + sg * thd * p.lift_inertia[j] + q_etad)
         )
@@ -157,17 +165,19 @@ def _fill(t, y, thrust_on, p, mass, f, region):
                 k_eta += p.modal_stiff[j, i, m] * q[off + m] + p.modal_damp[j, i, m] * qd[off + m]
             e_m_e += q[a] * m_eta
             f[a] += thd * thd * m_eta - k_eta - g * c * p.modal_inertia[j, i]
-            f[a] += qs * (
+            f[a] += qs_j * (
                 uu * sg * u_eta
                 - u_ax * (v_n * p.lift_phi[j, i] + sg * thd * p.lift_x_phi[j, i] + t_etad)
             )
         mass[k, k] = p.second_moment[j] + e_m_e  # I_o + eta' M eta, summed in the modal loop
         off += n
-    # zero-lift drag at the joint, against the joint velocity
-    if p.drag_coefficient > 0.0:
-        speed = np.sqrt(vx * vx + vy * vy)
-        f[0] -= qs * p.drag_coefficient * speed * vx
-        f[1] -= qs * p.drag_coefficient * speed * vy
+    # zero-lift drag at the joint, against the joint velocity; CD by Mach from its table
+    if p.drag_on > 0.0:
+        cd = p.drag_cd[0, 0] + 0.0 * mach
+        if p.mach_on > 0.0:
+            cd = table_at(mach, p.drag_mach, p.drag_cd, 0)
+        f[0] -= qs * cd * speed * vx
+        f[1] -= qs * cd * speed * vy
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
     m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness, region)

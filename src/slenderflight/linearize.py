@@ -14,6 +14,12 @@ removed, which leaves the system of the angles of attack ``a_j``, the modal coor
 the rates, whose eigenvalues are those of the vehicle less that trivial root. With gravity or
 thrust on (or at ``U = 0``) the lateral velocity ``Y_dot`` is kept as a state instead.
 
+Zero-lift drag is left out: with it a straight flight at constant speed is not a solution
+(it decelerates), and the paper's stability analysis has none. Mach-dependent lift slopes
+(``aerodynamics.lift_mach_scale``) enter at the reference's Mach number, U over the speed
+of sound at the reference altitude (0 m), and their derivative with speed (zero at the
+reference, where the angles of attack are zero) through the complex step.
+
 The freeplay joint has no single linearisation: :func:`linearize` takes the joint stiffness
 to use (0 for the slack joint, K for the joint in contact) and always a linear law.
 """
@@ -109,6 +115,7 @@ def linearize(
         joint_half_width=0.0,
         joint_offset=0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
+        drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
     )
     jac = full_jacobian(arrays, reference_state(model, speed), 1.0 if thrust else 0.0)
     nd = lay.n_dof
