@@ -31,6 +31,8 @@ def _joint_moment(delta: float, half_width: float, stiffness: float) -> float:
 
 def naive_rhs(t, y, thrust_on, p):
     """``y_dot = (q_dot, M^-1 f)`` with NumPy operations (``p``: ``ModelArrays``)."""
+    if p.mach_on > 0.0 or p.wind_on > 0.0:
+        raise NotImplementedError("the baseline has no Mach tables and no wind")
     n_modes = (int(p.n_modes[0]), int(p.n_modes[1]))
     nd = 4 + n_modes[0] + n_modes[1]
     q, qd = y[:nd], y[nd:]
@@ -94,10 +96,11 @@ def naive_rhs(t, y, thrust_on, p):
             )
         )
         off += n
-    if p.drag_coefficient > 0.0:
+    cd = p.drag_cd[0, 0]  # a constant drag coefficient (no Mach tables, no wind here)
+    if cd > 0.0:
         speed = math.hypot(vx, vy)
-        f[0] -= qs * p.drag_coefficient * speed * vx
-        f[1] -= qs * p.drag_coefficient * speed * vy
+        f[0] -= qs * cd * speed * vx
+        f[1] -= qs * cd * speed * vy
     m_joint = _joint_moment(q[3] - q[2] - p.joint_offset, p.joint_half_width, p.joint_stiffness)
     m_joint += p.joint_damping * (qd[3] - qd[2])
     f[2] += m_joint

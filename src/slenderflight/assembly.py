@@ -89,6 +89,9 @@ class ModelArrays(NamedTuple):
     mach_on: float  # 1 when a load depends on the Mach number
     sound_altitude: np.ndarray  # speed of sound table [m], [m/s]
     sound_speed: np.ndarray
+    wind_altitude: np.ndarray  # horizontal wind towards +X by altitude [m], [m/s]
+    wind_speed: np.ndarray
+    wind_on: float  # 1 when a wind is given
     aero_on: float
     joint_stiffness: float
     joint_half_width: float
@@ -288,6 +291,9 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         mach_on=1.0 if aero.uses_mach else 0.0,
         sound_altitude=sound_altitude,
         sound_speed=sound_speed,
+        wind_altitude=np.array(case.wind.altitude if case.wind else [0.0], dtype=float),
+        wind_speed=np.array(case.wind.speed if case.wind else [0.0], dtype=float),
+        wind_on=1.0 if case.wind is not None else 0.0,
         aero_on=1.0 if aero.enabled else 0.0,
         joint_stiffness=float(case.joint.stiffness),
         joint_half_width=case.joint.half_width_rad,
@@ -325,6 +331,7 @@ _SCALAR_SOURCES = {
     "drag_cd": "aerodynamics.drag_coefficient",
     "lift_scale": "aerodynamics.lift_mach_scale",
     "sound_speed": "aerodynamics.speed_of_sound",
+    "wind_speed": "wind.speed",
     "joint_stiffness": "joint.stiffness",
     "joint_half_width": "joint.freeplay_total_deg",
     "joint_offset": "joint.offset_deg",

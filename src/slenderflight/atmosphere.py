@@ -65,6 +65,32 @@ def table_at(x, xs, ys, row):
     return ys[row, j] + (ys[row, j + 1] - ys[row, j]) / (xs[j + 1] - xs[j]) * (x - xs[j])
 
 
+def wind_of(arrays, altitude):
+    """The wind towards +X [m/s] of a model's ``arrays`` at ``altitude`` (scalar or array;
+    0 without a wind), as :func:`wind_at` (for outputs and messages, in NumPy)."""
+    if arrays.wind_on == 0.0:
+        return 0.0 * np.asarray(altitude, dtype=float)
+    return np.interp(altitude, arrays.wind_altitude, arrays.wind_speed)
+
+
+@njit(cache=True, inline="always")
+def wind_at(altitude, table_altitude, table_speed):
+    """Horizontal wind [m/s] at ``altitude`` [m] (real): linear between the table's points,
+    the end values beyond them."""
+    n = table_altitude.size
+    if n == 1 or altitude <= table_altitude[0]:
+        return table_speed[0]
+    if altitude >= table_altitude[n - 1]:
+        return table_speed[n - 1]
+    j = 0
+    while table_altitude[j + 1] <= altitude:
+        j += 1
+    x0 = table_altitude[j]
+    return table_speed[j] + (table_speed[j + 1] - table_speed[j]) / (table_altitude[j + 1] - x0) * (
+        altitude - x0
+    )
+
+
 @njit(cache=True, inline="always")
 def density_at(altitude, table_altitude, table_density, scale_height):
     """Density [kg/m^3] at ``altitude`` [m]: the table interpolated linearly (the table's

@@ -72,6 +72,8 @@ MAX_LIFT_SCALE = 100.0
 #: Speed of sound bounds [m/s]; the ISA sea-level value for atmosphere = "constant".
 SPEED_OF_SOUND_RANGE = (1.0, 1e4)
 ISA_SEA_LEVEL_SPEED_OF_SOUND = 340.294
+#: Largest wind speed [m/s].
+MAX_WIND_SPEED = 1e3
 #: Thrust [N], burn time [s] and misalignment frequency [rad/s].
 MAX_THRUST = 1e9
 MAX_BURN_TIME = 1e6
@@ -518,6 +520,38 @@ class Solver(_Strict):
         return self
 
 
+class Wind(_Strict):
+    """A steady horizontal wind over altitude, in the plane of flight: ``speed`` [m/s]
+    towards +X (a head wind for a flight towards +X is negative) at each ``altitude`` [m],
+    linear between them, the end values beyond (one point: a uniform wind). It moves the
+    air the aerodynamic loads see; the same at every point of the body (the joint's
+    altitude)."""
+
+    altitude: list[_bounded(-MAX_ALTITUDE, MAX_ALTITUDE)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="altitudes [m]"
+    )
+    speed: list[_bounded(-MAX_WIND_SPEED, MAX_WIND_SPEED)] = Field(
+        min_length=1, max_length=MAX_TABLE_STATIONS, description="wind towards +X [m/s]"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Wind:
+        for i in range(1, len(self.altitude)):
+            if self.altitude[i] <= self.altitude[i - 1]:
+                raise field_error(
+                    f"altitude.{i}",
+                    f"altitude must be strictly increasing (got {self.altitude[i]!r} after "
+                    f"{self.altitude[i - 1]!r})",
+                )
+        if len(self.speed) != len(self.altitude):
+            raise field_error(
+                "speed",
+                f"altitude has {len(self.altitude)} points but speed has {len(self.speed)}; "
+                "they must have the same length",
+            )
+        return self
+
+
 class Case(_Strict):
     """A complete, validated flight case."""
 
@@ -529,6 +563,7 @@ class Case(_Strict):
     aerodynamics: Aerodynamics
     thrust: Thrust = Thrust()
     initial: Initial
+    wind: Wind | None = Field(default=None, description="steady horizontal wind by altitude")
     solver: Solver = Solver()
 
     @field_validator("schema_version", mode="before")

@@ -19,7 +19,7 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-from slenderflight.atmosphere import density_at, table_at
+from slenderflight.atmosphere import density_at, table_at, wind_at
 from slenderflight.joint import EXACT, joint_energy, joint_moment
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -68,7 +68,10 @@ def _fill(t, y, thrust_on, p, mass, f, region):
     nd = f.size
     q = y[:nd]
     qd = y[nd:]
+    # the joint's velocity through the air: the ground velocity less the wind there
     vx = qd[0]
+    if p.wind_on > 0.0:
+        vx = qd[0] - wind_at(q[1].real, p.wind_altitude, p.wind_speed)
     vy = qd[1]
     g = p.gravity
     rho = p.aero_on * density_at(

@@ -14,6 +14,7 @@ removed, which leaves the system of the angles of attack ``a_j``, the modal coor
 the rates, whose eigenvalues are those of the vehicle less that trivial root. With gravity or
 thrust on (or at ``U = 0``) the lateral velocity ``Y_dot`` is kept as a state instead.
 
+The linearisation is about straight flight through still air (a case's wind is left out).
 Zero-lift drag is left out: with it a straight flight at constant speed is not a solution
 (it decelerates), and the paper's stability analysis has none. Mach-dependent lift slopes
 (``aerodynamics.lift_mach_scale``) enter at the reference's Mach number, U over the speed
@@ -116,6 +117,7 @@ def linearize(
         joint_offset=0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
+        wind_on=0.0,  # about straight flight through still air
     )
     jac = full_jacobian(arrays, reference_state(model, speed), 1.0 if thrust else 0.0)
     nd = lay.n_dof

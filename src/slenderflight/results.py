@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from slenderflight.assembly import Model
+from slenderflight.atmosphere import wind_of
 from slenderflight.io import case_to_toml
 from slenderflight.joint import joint_moment, region_name
 from slenderflight.output import OutputSet, package_version
@@ -105,7 +106,7 @@ class Trajectory:
         }
         for j in range(2):
             th = y[:, 2 + j]
-            vx, vy = y[:, nd], y[:, nd + 1]
+            vx, vy = y[:, nd] - wind_of(p, y[:, 1]), y[:, nd + 1]  # through the air
             u_ax = vx * np.cos(th) + vy * np.sin(th)
             v_n = -vx * np.sin(th) + vy * np.cos(th)
             out[f"angle_of_attack{j + 1}"] = np.arctan2(-v_n, u_ax)

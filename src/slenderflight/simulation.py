@@ -38,6 +38,7 @@ from functools import partial
 import numpy as np
 
 from slenderflight.assembly import Model
+from slenderflight.atmosphere import wind_of
 from slenderflight.cost import warn_if_slow
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, reference
 from slenderflight.integrate.common import validity_margin
@@ -79,7 +80,7 @@ def limit_name(y: np.ndarray, model: Model, limits: np.ndarray) -> str:
     if not np.all(np.isfinite(y)):
         return "non-finite state"
     ratios = {"joint angle": abs(y[3] - y[2] - p.joint_offset) / limits[0]}
-    v = y[nd : nd + 2]
+    v = y[nd : nd + 2] - [wind_of(p, y[1]), 0.0]  # through the air
     for j in range(2):
         th = y[2 + j]
         e = np.array([math.cos(th), math.sin(th)])

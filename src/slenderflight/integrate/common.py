@@ -19,6 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
+from slenderflight.atmosphere import wind_at
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY
 from slenderflight.integrate.dop853_tables import INTERPOLATOR_POWER
@@ -117,7 +118,9 @@ def validity_margin(y, p, limits):
             return -1.0
     nd = y.size // 2
     worst = abs(y[3] - y[2] - p.joint_offset) / limits[0]
-    vx = y[nd]
+    vx = y[nd]  # through the air: the angle of attack is the aerodynamics' own
+    if p.wind_on > 0.0:
+        vx = y[nd] - wind_at(y[1], p.wind_altitude, p.wind_speed)
     vy = y[nd + 1]
     off = 4
     for j in range(2):
