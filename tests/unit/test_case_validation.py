@@ -90,8 +90,8 @@ def test_unknown_key(tmp_path):
 
 def test_unknown_top_level_key(tmp_path):
     """Unknown blocks are errors too."""
-    msg = _error(tmp_path, lambda d: d.update(wind={"speed": 3.0}))
-    assert "wind" in msg and "unknown key" in msg
+    msg = _error(tmp_path, lambda d: d.update(weather={"speed": 3.0}))
+    assert "weather" in msg and "unknown key" in msg
 
 
 def test_wrong_type(tmp_path):
@@ -448,7 +448,7 @@ def test_not_a_regular_file(tmp_path, kind):
     ("changes", "words"),
     [
         ({"joint.freeplay": 1.0}, "joint.freeplay: unknown field 'freeplay' in joint"),
-        ({"wind": 1.0}, "wind: unknown field 'wind'"),
+        ({"weather": 1.0}, "weather: unknown field 'weather'"),
         ({"sections.2.length": 1.0}, "sections.2.length: index 2 out of range"),
         ({"sections.first.length": 1.0}, "sections.first.length: sections is a list"),
         ({"joint.stiffness.x": 1.0}, "joint.stiffness.x: joint.stiffness is a float"),
