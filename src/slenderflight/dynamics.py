@@ -78,10 +78,12 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         q[1].real, p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
     )
     qs = 0.5 * rho * p.reference_area
-    speed = np.sqrt(vx * vx + vy * vy)
-    mach = 0.0 * speed
-    if p.mach_on > 0.0:
-        mach = speed / density_at(q[1].real, p.sound_altitude, p.sound_speed, np.inf)
+    speed = 0.0 * vx  # the speed through the air, for the drag and the Mach number
+    mach = 0.0 * vx
+    if p.drag_on > 0.0 or p.mach_on > 0.0:
+        speed = np.sqrt(vx * vx + vy * vy)
+        if p.mach_on > 0.0:
+            mach = speed / density_at(q[1].real, p.sound_altitude, p.sound_speed, np.inf)
     m_total = p.mass[0] + p.mass[1]
     mass[0, 0] = m_total
     mass[1, 1] = m_total
