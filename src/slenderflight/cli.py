@@ -371,6 +371,17 @@ def _check_executor_options(args) -> None:
             raise UsageError(f"{option} must be >= 1; got {value}")
 
 
+def _execution(args) -> dict:
+    """The options of :func:`_executor_options` as keywords of ``study`` / ``reproduce.run``."""
+    return {
+        "workers": args.workers,
+        "executor": args.executor,
+        "scheduler": args.scheduler,
+        "dask_local": args.dask_local,
+        "resume": args.resume,
+    }
+
+
 class _ProgressBar:
     """A tqdm bar on stderr fed by a study's ``progress(done, failed, total)``."""
 
@@ -422,16 +433,7 @@ def cmd_reproduce(args) -> int:
         start = time.perf_counter()
         bar = _ProgressBar()
         try:
-            result = run(
-                plan,
-                workers=args.workers,
-                executor=args.executor,
-                scheduler=args.scheduler,
-                dask_local=args.dask_local,
-                store=store,
-                resume=args.resume,
-                progress=bar,
-            )
+            result = run(plan, store=store, progress=bar, **_execution(args))
         except ValueError as err:
             raise UsageError(str(err)) from None
         except KeyboardInterrupt:
@@ -461,16 +463,7 @@ def cmd_study(args) -> int:
     the_study = load_study(args.study)
     bar = _ProgressBar()
     try:
-        result = study(
-            the_study,
-            args.output,
-            workers=args.workers,
-            executor=args.executor,
-            scheduler=args.scheduler,
-            dask_local=args.dask_local,
-            resume=args.resume,
-            progress=bar,
-        )
+        result = study(the_study, args.output, progress=bar, **_execution(args))
     except ValueError as err:
         raise UsageError(str(err)) from None
     except KeyboardInterrupt:
