@@ -27,6 +27,15 @@ STOPPED = (
 )
 
 
+def _wait_for_first_part(proc, out: Path) -> None:
+    """Until the study ``proc`` commits its first part of rows into ``out`` (or ends)."""
+    deadline = time.monotonic() + 300.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if list(out.glob("part-*.parquet")):
+            return
+        time.sleep(0.02)
+
+
 def _cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "slenderflight.cli", "study", *args]
 
@@ -51,11 +60,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         env=_env(),
     )
     try:
-        deadline = time.monotonic() + 300.0
-        while time.monotonic() < deadline and proc.poll() is None:
-            if list(out.glob("part-*.parquet")):
-                break
-            time.sleep(0.02)
+        _wait_for_first_part(proc, out)
         assert proc.poll() is None, "the study finished (or failed) before it could be killed"
         proc.send_signal(signal.SIGKILL)
     finally:
@@ -142,11 +147,7 @@ def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path)
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.default_int_handler),
     )
     try:
-        deadline = time.monotonic() + 300.0
-        while time.monotonic() < deadline and proc.poll() is None:
-            if list(out.glob("part-*.parquet")):
-                break
-            time.sleep(0.02)
+        _wait_for_first_part(proc, out)
         assert proc.poll() is None, "the study finished (or failed) before Ctrl-C"
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=120)

@@ -665,12 +665,14 @@ def plot_study(result, out_dir) -> list[Path]:
         path = out_dir / "histograms.png"
         flights = len(one_row_per_index(table)[0])
         written.append(_histograms(table, path, f"{name}: {flights} flights", spec))
-    if plan.samples > 1 or spec.draws:
-        try:
-            dispersion(table)
-        except ValueError:
-            pass  # fewer than two impacts: no dispersion to draw
-        else:
-            path = out_dir / "dispersion.png"
-            written.append(_dispersion(table, path, f"{name}: impact dispersion", spec))
+    if (plan.samples > 1 or spec.draws) and _impact_count(table) >= 2:
+        path = out_dir / "dispersion.png"
+        written.append(_dispersion(table, path, f"{name}: impact dispersion", spec))
     return written
+
+
+def _impact_count(table) -> int:
+    """The impacts :func:`dispersion` would use (0 without the summary columns)."""
+    if not {"status", "range_m", "flight_time_s"} <= set(table.columns):
+        return 0
+    return int(_impact_points(one_row_per_index(table)[0])[2].sum())
