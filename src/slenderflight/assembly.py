@@ -38,8 +38,9 @@ from typing import NamedTuple
 import numpy as np
 
 from slenderflight.atmosphere import density_table, sound_speed_table
-from slenderflight.case import Case, CaseError, Section
+from slenderflight.case import Case, CaseError, Propellant, Section
 from slenderflight.modes import SectionModes, section_modes
+from slenderflight.propulsion import running_impulse
 from slenderflight.state import StateLayout
 
 #: Side of each section relative to the joint: aft section at -x, forward section at +x.
@@ -92,12 +93,31 @@ class ModelArrays(NamedTuple):
     wind_altitude: np.ndarray  # horizontal wind towards +X by altitude [m], [m/s]
     wind_speed: np.ndarray
     wind_on: float  # 1 when a wind is given
+    gust_start: np.ndarray  # (g,) discrete 1 - cos gusts [m]
+    gust_length: np.ndarray  # (g,) [m]
+    gust_amplitude: np.ndarray  # (g,) [m/s]
+    gust_direction: np.ndarray  # (g,) direction the air moves [rad from +X]
+    gust_altitude: np.ndarray  # (g,) 1 across altitude, 0 across downrange
+    gust_on: float  # 1 when gusts are given
+    strip_x: np.ndarray  # (2, s) strip stations for the gust loads [m from the joint]
+    strip_lift: np.ndarray  # (2, s) quadrature weight x lift slope there [1/rad]
+    strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
     joint_stiffness: float
     joint_half_width: float
     joint_offset: float
     joint_damping: float
-    thrust_force: float
+    thrust_time: np.ndarray  # (k,) thrust curve [s] from ignition, linear between points
+    thrust_curve: np.ndarray  # (1, k) [N]
+    thrust_impulse: np.ndarray  # (k,) impulse delivered by each point [N s]
+    total_impulse: float
+    prop_on: float  # 1 with a propellant that burns off
+    prop_mass: np.ndarray  # (2,) the propellant's integrals at ignition, as mass etc.
+    prop_first_moment: np.ndarray
+    prop_second_moment: np.ndarray
+    prop_modal_inertia: np.ndarray  # (2, n_max)
+    prop_modal_moment: np.ndarray
+    prop_modal_mass: np.ndarray  # (2, n_max, n_max)
     misalignment_amplitude: float
     misalignment_frequency: float
     atmosphere_altitude: np.ndarray
@@ -117,21 +137,24 @@ class Model:
     @property
     def burn_time(self) -> float:
         """Thrust duration [s] (0 when there is no thrust)."""
-        return self.case.thrust.burn_time if self.case.thrust.force > 0 else 0.0
+        return self.case.thrust.burn_end
 
 
-def quadrature_grid(section: Section) -> tuple[np.ndarray, np.ndarray]:
-    """Composite 8-point Gauss-Legendre nodes and weights on [0, length].
+def quadrature_grid(
+    section: Section, span: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Composite 8-point Gauss-Legendre nodes and weights on [0, length] (or on ``span``).
 
     Intervals break at every table station so that the piecewise-linear tables are smooth
     inside each interval, and at 48 equal subdivisions (plus the finite-element nodes).
     """
-    breaks = [np.linspace(0.0, section.length, 49)]
+    lo, hi = (0.0, section.length) if span is None else span
+    breaks = [np.linspace(0.0, section.length, 49), np.array([lo, hi])]
     breaks.append(np.linspace(0.0, section.length, section.n_elements + 1))
     for dist in (section.mass_per_length, section.bending_stiffness, section.lift_slope):
         if hasattr(dist, "x"):
             breaks.append(np.asarray(dist.x))
-    edges = np.unique(np.clip(np.concatenate(breaks), 0.0, section.length))
+    edges = np.unique(np.clip(np.concatenate(breaks), lo, hi))
     edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * section.length])]
     a, b = edges[:-1, None], edges[1:, None]
     x = 0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X
@@ -186,6 +209,63 @@ def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals
         lift_phi_phi=(phi * dl) @ phi.T,
         lift_phi_slope=(phi * dl) @ dphi.T,
     )
+
+
+class PropellantIntegrals(NamedTuple):
+    """The mass integrals of the whole propellant of one section (module docstring's
+    definitions with ``dm`` the grain's), in that section's modes."""
+
+    mass: float
+    first_moment: float
+    second_moment: float
+    modal_inertia: np.ndarray
+    modal_moment: np.ndarray
+    modal_mass: np.ndarray
+
+
+def propellant_integrals(
+    section: Section, modes: SectionModes, propellant: Propellant | None
+) -> PropellantIntegrals:
+    """The grain's integrals: ``mass`` spread evenly over ``x_start ... x_end``; zeros
+    without a propellant."""
+    n = modes.n_modes
+    if propellant is None:
+        return PropellantIntegrals(0.0, 0.0, 0.0, np.zeros(n), np.zeros(n), np.zeros((n, n)))
+    x, w = quadrature_grid(section, (propellant.x_start, propellant.x_end))
+    dm = propellant.mass / (propellant.x_end - propellant.x_start) * w
+    phi = modes.shape(x)
+    return PropellantIntegrals(
+        mass=float(dm.sum()),
+        first_moment=float(x @ dm),
+        second_moment=float(x**2 @ dm),
+        modal_inertia=phi @ dm,
+        modal_moment=phi @ (x * dm),
+        modal_mass=(phi * dm) @ phi.T,
+    )
+
+
+#: Equal subdivisions of a section for the gust loads' quadrature (besides its lift table's
+#: stations), each with 8 Gauss points.
+GUST_SUBDIVISIONS = 16
+
+
+def gust_strips(
+    section: Section, modes: SectionModes, n_max: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Stations, weights x lift slope and mode shapes for the integrals of a gust's load
+    along the section (composite 8-point Gauss, broken at the lift table's stations and at
+    :data:`GUST_SUBDIVISIONS` equal parts; the gust varies along the body, so these integrals
+    are taken in flight)."""
+    breaks = [np.linspace(0.0, section.length, GUST_SUBDIVISIONS + 1), section.lift_slope.x]
+    edges = np.unique(np.clip(np.concatenate(breaks), 0.0, section.length))
+    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * section.length])]
+    a, b = edges[:-1, None], edges[1:, None]
+    x = (0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X).ravel()
+    w = (0.5 * (b - a) * _GAUSS_W).ravel()
+    phi = np.zeros((n_max, x.size))
+    if modes.n_modes:
+        phi[: modes.n_modes] = modes.shape(x)
+    return x, w * section.lift_slope.evaluate(x), phi
 
 
 def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
@@ -258,6 +338,30 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         lift_mach = np.array(scale.mach)
         lift_scale = np.array([scale.aft, scale.forward], dtype=float)
     thrust = case.thrust
+    thrust_time, thrust_curve = thrust.table()
+    grain = [propellant_integrals(case.sections[0], modes[0], case.propellant)]
+    grain.append(propellant_integrals(case.sections[1], modes[1], None))
+
+    def grain_vec(name: str) -> np.ndarray:
+        out = np.zeros((2, n_max))
+        for j, item in enumerate(grain):
+            v = getattr(item, name)
+            out[j, : v.size] = v
+        return out
+
+    grain_mass = np.zeros((2, n_max, n_max))
+    for j, item in enumerate(grain):
+        grain_mass[j, : item.modal_mass.shape[0], : item.modal_mass.shape[1]] = item.modal_mass
+    gusts = case.gusts or []
+    strips = [gust_strips(sec, m, n_max) for sec, m in zip(case.sections, modes, strict=True)]
+    n_strip = max(len(x) for x, _, _ in strips)
+
+    def strip_array(k: int) -> np.ndarray:
+        out = np.zeros((2, n_max, n_strip) if k == 2 else (2, n_strip))
+        for j, item in enumerate(strips):
+            out[j, ..., : item[k].shape[-1]] = item[k]
+        return out
+
     arrays = ModelArrays(
         n_modes=np.array(layout.n_modes, dtype=np.int64),
         side=np.array(SECTION_SIDE),
@@ -294,12 +398,31 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         wind_altitude=np.array(case.wind.altitude if case.wind else [0.0], dtype=float),
         wind_speed=np.array(case.wind.speed if case.wind else [0.0], dtype=float),
         wind_on=1.0 if case.wind is not None else 0.0,
+        gust_start=np.array([g.start for g in gusts] or [0.0]),
+        gust_length=np.array([g.length for g in gusts] or [1.0]),
+        gust_amplitude=np.array([g.amplitude for g in gusts] or [0.0]),
+        gust_direction=np.radians([g.direction_deg for g in gusts] or [0.0]),
+        gust_altitude=np.array([1.0 if g.across == "altitude" else 0.0 for g in gusts] or [1.0]),
+        gust_on=1.0 if gusts else 0.0,
+        strip_x=strip_array(0),
+        strip_lift=strip_array(1),
+        strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
         joint_stiffness=float(case.joint.stiffness),
         joint_half_width=case.joint.half_width_rad,
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
-        thrust_force=float(thrust.force),
+        thrust_time=thrust_time,
+        thrust_curve=thrust_curve[None, :],
+        thrust_impulse=running_impulse(thrust_time, thrust_curve),
+        total_impulse=thrust.total_impulse,
+        prop_on=1.0 if case.propellant is not None else 0.0,
+        prop_mass=np.array([g.mass for g in grain]),
+        prop_first_moment=np.array([g.first_moment for g in grain]),
+        prop_second_moment=np.array([g.second_moment for g in grain]),
+        prop_modal_inertia=grain_vec("modal_inertia"),
+        prop_modal_moment=grain_vec("modal_moment"),
+        prop_modal_mass=grain_mass,
         misalignment_amplitude=float(np.radians(thrust.misalignment_amplitude_deg)),
         misalignment_frequency=float(thrust.misalignment_frequency),
         atmosphere_altitude=altitude,
@@ -332,11 +455,23 @@ _SCALAR_SOURCES = {
     "lift_scale": "aerodynamics.lift_mach_scale",
     "sound_speed": "aerodynamics.speed_of_sound",
     "wind_speed": "wind.speed",
+    "gust_start": "gusts",
+    "gust_length": "gusts",
+    "gust_amplitude": "gusts",
     "joint_stiffness": "joint.stiffness",
     "joint_half_width": "joint.freeplay_total_deg",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
-    "thrust_force": "thrust.force",
+    "thrust_curve": "thrust.curve",
+    "prop_mass": "propellant",
+    "prop_first_moment": "propellant",
+    "prop_second_moment": "propellant",
+    "prop_modal_inertia": "propellant",
+    "prop_modal_moment": "propellant",
+    "prop_modal_mass": "propellant",
+    "thrust_impulse": "thrust.curve",
+    "total_impulse": "thrust.curve",
+    "thrust_time": "thrust.curve",
     "misalignment_amplitude": "thrust.misalignment_amplitude_deg",
     "misalignment_frequency": "thrust.misalignment_frequency",
     "atmosphere_altitude": "aerodynamics.atmosphere",

@@ -74,9 +74,13 @@ SPEED_OF_SOUND_RANGE = (1.0, 1e4)
 ISA_SEA_LEVEL_SPEED_OF_SOUND = 340.294
 #: Largest wind speed [m/s].
 MAX_WIND_SPEED = 1e3
+MAX_GUSTS = 100
 #: Thrust [N], burn time [s] and misalignment frequency [rad/s].
 MAX_THRUST = 1e9
 MAX_BURN_TIME = 1e6
+#: Points of a thrust curve (motor files have tens).
+MAX_CURVE_POINTS = 10_000
+MAX_PROPELLANT_MASS = 1e8
 MAX_MISALIGNMENT_FREQUENCY = 1e6
 #: Initial altitude [m], pitch rate [rad/s], modal displacement [m] and velocity [m/s].
 MAX_ALTITUDE = 1e6
@@ -129,8 +133,9 @@ class _Strict(BaseModel):
 class Table(_Strict):
     """A piecewise-linear distribution ``value(x)`` over a section, ``x`` from the joint.
 
-    ``x`` must be strictly increasing, start at 0 and end at the section length (checked by
-    the section that owns the table). Subclasses bound the values.
+    ``x`` must be increasing, start at 0 and end at the section length (checked by the
+    section that owns the table); a station given twice inside is a step (the value before
+    it, then the value after it). Subclasses bound the values.
     """
 
     x: list[_bounded(0.0, LENGTH_RANGE[1])] = Field(
@@ -149,16 +154,36 @@ class Table(_Strict):
                 "they must have the same length",
             )
         for i in range(1, len(self.x)):
-            if self.x[i] <= self.x[i - 1]:
+            if self.x[i] < self.x[i - 1]:
                 raise field_error(
                     f"x.{i}",
-                    f"x must be strictly increasing (got {self.x[i]!r} after {self.x[i - 1]!r})",
+                    f"x must be increasing (got {self.x[i]!r} after {self.x[i - 1]!r})",
+                )
+            if self.x[i] == self.x[i - 1] and (i == 1 or i == len(self.x) - 1):
+                raise field_error(
+                    f"x.{i}",
+                    f"a repeated x (a step) must lie inside the section (got {self.x[i]!r} "
+                    "twice at an end)",
+                )
+            if i >= 2 and self.x[i] == self.x[i - 1] == self.x[i - 2]:
+                raise field_error(
+                    f"x.{i}",
+                    f"x {self.x[i]!r} appears three times; a step is one repeated x "
+                    "(the value before it, then the value after it)",
                 )
         return self
 
     def evaluate(self, x: np.ndarray) -> np.ndarray:
-        """Linear interpolation of the table at ``x``."""
-        return np.interp(x, self.x, self.value)
+        """The table at ``x``: linear between stations; at a step (a repeated x) the value
+        after it."""
+        xs, vs = np.asarray(self.x, float), np.asarray(self.value, float)
+        out = np.interp(x, xs, vs)
+        steps = np.flatnonzero(np.diff(xs) == 0.0)
+        if steps.size:
+            x = np.asarray(x, float)
+            for k in steps:
+                out = np.where(x == xs[k], vs[k + 1], out)
+        return out
 
 
 class MassTable(Table):
@@ -412,15 +437,114 @@ class Aerodynamics(_Strict):
         return self.drag_mach is not None or self.lift_mach_scale is not None
 
 
+class ThrustCurve(_Strict):
+    """Thrust against time from ignition: linear between the points; the burn ends at the
+    last point. ``time`` starts at 0 and is strictly increasing."""
+
+    time: list[_bounded(0.0, MAX_BURN_TIME)] = Field(
+        min_length=2, max_length=MAX_CURVE_POINTS, description="time from ignition [s]"
+    )
+    force: list[_bounded(0.0, MAX_THRUST)] = Field(
+        min_length=2, max_length=MAX_CURVE_POINTS, description="thrust [N]"
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> ThrustCurve:
+        if self.time[0] != 0.0:
+            raise field_error(
+                "time.0", f"the curve starts at ignition, time 0 (got {self.time[0]!r})"
+            )
+        for i in range(1, len(self.time)):
+            if self.time[i] <= self.time[i - 1]:
+                raise field_error(
+                    f"time.{i}",
+                    f"time must be strictly increasing (got {self.time[i]!r} after "
+                    f"{self.time[i - 1]!r})",
+                )
+        if len(self.force) != len(self.time):
+            raise field_error(
+                "force",
+                f"time has {len(self.time)} points but force has {len(self.force)}; they "
+                "must have the same length",
+            )
+        if max(self.force) <= 0.0:
+            raise field_error("force", "the curve has no thrust (every force is 0)")
+        return self
+
+
 class Thrust(_Strict):
-    """Follower thrust at the tail of section 1 along the local (deflected) tangent."""
+    """Follower thrust at the tail of section 1 along the local (deflected) tangent: a
+    constant ``force`` for ``burn_time``, or a ``curve`` (from a motor file: ``motor_file``
+    in a case file, read by :func:`slenderflight.io.load_case`)."""
 
     force: _bounded(0.0, MAX_THRUST) = Field(default=0.0, description="thrust [N]")
     burn_time: _bounded(0.0, MAX_BURN_TIME) = Field(default=0.0, description="burn duration [s]")
+    curve: ThrustCurve | None = Field(
+        default=None, description="thrust against time (instead of force and burn_time)"
+    )
+    motor: Name | None = Field(default=None, description="the motor's designation (a label)")
     misalignment_amplitude_deg: FiniteFloat = Field(default=0.0, ge=-10.0, le=10.0)
     misalignment_frequency: _bounded(0.0, MAX_MISALIGNMENT_FREQUENCY) = Field(
         default=0.0, description="omega of theta0*sin(omega t) [rad/s]"
     )
+
+    @model_validator(mode="after")
+    def _one_law(self) -> Thrust:
+        if self.curve is not None and (self.force > 0.0 or self.burn_time > 0.0):
+            raise field_error(
+                "curve", "give force and burn_time (a constant thrust) or curve, not both"
+            )
+        return self
+
+    @property
+    def burn_end(self) -> float:
+        """Time of burn-out [s]: 0 when there is no thrust."""
+        if self.curve is not None:
+            return float(self.curve.time[-1])
+        return float(self.burn_time) if self.force > 0.0 else 0.0
+
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(time [s], force [N])``, linear between points, over the burn (a constant
+        thrust is two equal points; no thrust is ``[0], [0]``)."""
+        if self.curve is not None:
+            return np.array(self.curve.time, float), np.array(self.curve.force, float)
+        if self.burn_end == 0.0:
+            return np.array([0.0]), np.array([0.0])
+        return np.array([0.0, self.burn_time]), np.array([self.force, self.force])
+
+    @property
+    def total_impulse(self) -> float:
+        """The thrust's integral over the burn [N s] (exact for the linear curve)."""
+        t, f = self.table()
+        return float(np.sum(0.5 * (f[1:] + f[:-1]) * np.diff(t))) if t.size > 1 else 0.0
+
+
+class Propellant(_Strict):
+    """The motor's propellant in the aft section: ``mass`` [kg] spread evenly over
+    ``x_start`` ... ``x_end`` (distances from the joint [m]). It burns off in proportion to
+    the impulse delivered (the mass flow is ``mass * F(t) / total impulse``) and leaves
+    through the nozzle at the tail. The section's own mass table is the dry structure (with
+    the motor casing)."""
+
+    mass: _bounded(0.0, MAX_PROPELLANT_MASS) | None = Field(
+        default=None, description="propellant mass at ignition [kg] (default: the motor file's)"
+    )
+    x_start: _bounded(0.0, LENGTH_RANGE[1]) = Field(description="grain start from the joint [m]")
+    x_end: _bounded(0.0, LENGTH_RANGE[1]) = Field(description="grain end from the joint [m]")
+
+    @model_validator(mode="after")
+    def _check(self) -> Propellant:
+        if self.mass is None:
+            raise field_error(
+                "mass", "give the propellant mass [kg] (or a motor_file under [thrust] that has it)"
+            )
+        if self.mass <= 0.0:
+            raise field_error("mass", f"must be positive (got {self.mass!r})")
+        if self.x_end <= self.x_start:
+            raise field_error(
+                "x_end", f"must be beyond x_start = {self.x_start!r} (got {self.x_end!r})"
+            )
+        return self
 
 
 class Initial(_Strict):
@@ -552,6 +676,21 @@ class Wind(_Strict):
         return self
 
 
+class Gust(_Strict):
+    """A discrete 1 - cos gust, frozen in space: the air moves at
+    ``amplitude/2 (1 - cos(2 pi (z - start)/length))`` for ``start <= z <= start + length``,
+    towards ``direction_deg`` (0: +X, 90: up), where ``z`` is the altitude (``across =
+    "altitude"``, the launch-vehicle practice of a gust embedded in the wind profile) or the
+    downrange distance (``"downrange"``) of each strip of the body, so that each strip meets
+    it in turn (the convection delay)."""
+
+    start: _bounded(-MAX_ALTITUDE, MAX_ALTITUDE) = Field(description="where it begins [m]")
+    length: _bounded(1e-3, MAX_ALTITUDE) = Field(description="its whole length [m]")
+    amplitude: _bounded(-MAX_WIND_SPEED, MAX_WIND_SPEED) = Field(description="peak speed [m/s]")
+    direction_deg: FiniteFloat = Field(default=90.0, ge=-180.0, le=180.0)
+    across: Literal["altitude", "downrange"] = "altitude"
+
+
 class Case(_Strict):
     """A complete, validated flight case."""
 
@@ -562,8 +701,14 @@ class Case(_Strict):
     joint: Joint
     aerodynamics: Aerodynamics
     thrust: Thrust = Thrust()
+    propellant: Propellant | None = Field(
+        default=None, description="propellant burnt off during the thrust (aft section)"
+    )
     initial: Initial
     wind: Wind | None = Field(default=None, description="steady horizontal wind by altitude")
+    gusts: list[Gust] | None = Field(
+        default=None, min_length=1, max_length=MAX_GUSTS, description="discrete 1 - cos gusts"
+    )
     solver: Solver = Solver()
 
     @field_validator("schema_version", mode="before")
@@ -605,6 +750,24 @@ class Case(_Strict):
                     f"must hold one list per section with {counts} entries; "
                     f"got {[len(v) for v in values]}",
                 )
+        return self
+
+    @model_validator(mode="after")
+    def _check_propellant(self) -> Case:
+        prop = self.propellant
+        if prop is None:
+            return self
+        if self.thrust.total_impulse <= 0.0:
+            raise field_error(
+                "propellant", "a propellant needs a thrust to burn it ([thrust] force or curve)"
+            )
+        length = self.sections[0].length
+        if prop.x_end > length:
+            raise field_error(
+                "propellant.x_end",
+                f"the grain must lie in the aft section, 0 ... {length!r} m from the joint "
+                f"(got {prop.x_end!r})",
+            )
         return self
 
     def with_changes(self, **changes: object) -> Case:

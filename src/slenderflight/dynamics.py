@@ -21,6 +21,7 @@ from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at, table_at, wind_at
 from slenderflight.joint import EXACT, joint_energy, joint_moment
+from slenderflight.propulsion import burn_state
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
 #: ``n_modes``): the size of :func:`rhs_into`'s stack scratch.
@@ -78,13 +79,18 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         q[1].real, p.atmosphere_altitude, p.atmosphere_density, p.atmosphere_scale_height
     )
     qs = 0.5 * rho * p.reference_area
+    # the motor at t: thrust, unburnt propellant fraction mu and its rate (section 6)
+    force, mu, mu_dot = burn_state(
+        t, p.thrust_time, p.thrust_curve, p.thrust_impulse, p.total_impulse
+    )
+    mu = mu * p.prop_on
     speed = 0.0 * vx  # the speed through the air, for the drag and the Mach number
     mach = 0.0 * vx
     if p.drag_on > 0.0 or p.mach_on > 0.0:
         speed = np.sqrt(vx * vx + vy * vy)
         if p.mach_on > 0.0:
             mach = speed / density_at(q[1].real, p.sound_altitude, p.sound_speed, np.inf)
-    m_total = p.mass[0] + p.mass[1]
+    m_total = p.mass[0] + p.mass[1] + mu * (p.prop_mass[0] + p.prop_mass[1])
     mass[0, 0] = m_total
     mass[1, 1] = m_total
     f[1] -= g * m_total
@@ -97,7 +103,7 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         thd = qd[k]
         c = np.cos(th)
         s = np.sin(th)
-        gm = p.first_moment[j]
+        gm = p.first_moment[j] + mu * p.prop_first_moment[j]
         # modal sums
         ie = 0.0  # int u dm
         ied = 0.0  # int u_dot dm
@@ -110,14 +116,15 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         for i in range(n):
             ei = q[off + i]
             edi = qd[off + i]
-            ie += p.modal_inertia[j, i] * ei
-            ied += p.modal_inertia[j, i] * edi
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            ie += mi * ei
+            ied += mi * edi
             r_eta += p.lift_slope[j, i] * ei
             s_eta += p.lift_x_slope[j, i] * ei
             p_etad += p.lift_phi[j, i] * edi
             q_etad += p.lift_x_phi[j, i] * edi
             for m in range(n):
-                e_m_ed += ei * p.modal_mass[j, i, m] * qd[off + m]
+                e_m_ed += ei * _modal_mass(p, j, i, m, mu) * qd[off + m]
         # mass matrix (Eq. M1)
         mass[0, k] = -sg * gm * s - ie * c
         mass[1, k] = sg * gm * c - ie * s
@@ -125,14 +132,15 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         mass[k, 1] = mass[1, k]
         for i in range(n):
             a = off + i
-            mass[0, a] = -s * p.modal_inertia[j, i]
-            mass[1, a] = c * p.modal_inertia[j, i]
-            mass[k, a] = sg * p.modal_moment[j, i]
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            mass[0, a] = -s * mi
+            mass[1, a] = c * mi
+            mass[k, a] = sg * (p.modal_moment[j, i] + mu * p.prop_modal_moment[j, i])
             mass[a, 0] = mass[0, a]
             mass[a, 1] = mass[1, a]
             mass[a, k] = mass[k, a]
             for m in range(n):
-                mass[a, off + m] = p.modal_mass[j, i, m]
+                mass[a, off + m] = _modal_mass(p, j, i, m, mu)
         # centripetal and Coriolis terms, moved to the right (Eq. H)
         f[0] += thd * thd * (sg * gm * c - ie * s) + 2.0 * thd * ied * c
         f[1] += thd * thd * (sg * gm * s + ie * c) + 2.0 * thd * ied * s
@@ -154,6 +162,10 @@ def _fill(t, y, thrust_on, p, mass, f, region):
             uu * sg * s_eta
             - u_ax * (v_n * p.lift_moment[j] + sg * thd * p.lift_inertia[j] + q_etad)
         )
+        if p.gust_on > 0.0:  # the gusts' normal air speed along the body (section 5)
+            normal_g, moment_g = _gust_loads(q, p, j, off, qs_j * u_ax, f)
+            normal += normal_g
+            moment += moment_g
         f[0] -= normal * s
         f[1] += normal * c
         f[k] += sg * moment
@@ -164,17 +176,19 @@ def _fill(t, y, thrust_on, p, mass, f, region):
             t_etad = 0.0
             k_eta = 0.0
             for m in range(n):
-                m_eta += p.modal_mass[j, i, m] * q[off + m]
+                m_eta += _modal_mass(p, j, i, m, mu) * q[off + m]
                 u_eta += p.lift_phi_slope[j, i, m] * q[off + m]
                 t_etad += p.lift_phi_phi[j, i, m] * qd[off + m]
                 k_eta += p.modal_stiff[j, i, m] * q[off + m] + p.modal_damp[j, i, m] * qd[off + m]
             e_m_e += q[a] * m_eta
-            f[a] += thd * thd * m_eta - k_eta - g * c * p.modal_inertia[j, i]
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            f[a] += thd * thd * m_eta - k_eta - g * c * mi
             f[a] += qs_j * (
                 uu * sg * u_eta
                 - u_ax * (v_n * p.lift_phi[j, i] + sg * thd * p.lift_x_phi[j, i] + t_etad)
             )
-        mass[k, k] = p.second_moment[j] + e_m_e  # I_o + eta' M eta, summed in the modal loop
+        # I_o + eta' M eta, summed in the modal loop
+        mass[k, k] = p.second_moment[j] + mu * p.prop_second_moment[j] + e_m_e
         off += n
     # zero-lift drag at the joint, against the joint velocity; CD by Mach from its table
     if p.drag_on > 0.0:
@@ -199,12 +213,134 @@ def _fill(t, y, thrust_on, p, mass, f, region):
             slope_tip += p.tip_slope[0, i] * q[4 + i]
         rel = sg * slope_tip + p.misalignment_amplitude * np.sin(p.misalignment_frequency * t)
         th3 = q[2] + rel
-        force = p.thrust_force
         f[0] += force * np.cos(th3)
         f[1] += force * np.sin(th3)
         f[2] += sg * p.length[0] * force * np.sin(rel) - u_tip * force * np.cos(rel)
         for i in range(n0):
             f[4 + i] += p.tip_phi[0, i] * force * np.sin(rel)
+        # the mass leaving during the burn (section 6): the propellant's momentum and the
+        # exhaust's at the nozzle
+        if p.prop_on > 0.0:
+            _burn_terms(y, p, f, -mu_dot)
+
+
+@njit(cache=True, inline="always")
+def _gust_loads(q, p, j, off, scale, f):
+    """Section j's normal force and moment about the joint (as ``normal`` and ``moment`` in
+    :func:`_fill`) of the gusts' air speed normal to it, ``scale * int L W_n dx`` with
+    ``scale = 1/2 rho S U``, and its modal forces, added to ``f`` (section 5). Each strip
+    sits at ``R + s x e`` (its deflection left out of where it meets the gust) and sees the
+    air speed of every gust there: the convection delay along the body is in the geometry."""
+    sg = p.side[j]
+    c = np.cos(q[2 + j].real)
+    s = np.sin(q[2 + j].real)
+    x0 = q[0].real
+    y0 = q[1].real
+    # the body's extent along each gust's coordinate: skip gusts it does not touch
+    length = p.length[j]
+    normal = 0.0 * scale
+    moment = 0.0 * scale
+    n = p.n_modes[j]
+    for g in range(p.gust_start.size):
+        z0 = y0 if p.gust_altitude[g] > 0.0 else x0
+        dz = sg * (s if p.gust_altitude[g] > 0.0 else c)
+        lo = min(z0, z0 + dz * length)
+        hi = max(z0, z0 + dz * length)
+        start = p.gust_start[g]
+        span = p.gust_length[g]
+        if hi < start or lo > start + span:
+            continue
+        # the air speed normal to the section: W . n_j = W sin(direction - theta_j)
+        w_n = 0.5 * p.gust_amplitude[g] * np.sin(p.gust_direction[g] - q[2 + j])
+        for i_s in range(p.strip_x.shape[1]):
+            x = p.strip_x[j, i_s]
+            r = (z0 + dz * x - start) / span
+            if r <= 0.0 or r >= 1.0:
+                continue
+            load = p.strip_lift[j, i_s] * w_n * (1.0 - np.cos(2.0 * np.pi * r))
+            normal += scale * load
+            moment += scale * x * load
+            for i in range(n):
+                f[off + i] += scale * p.strip_phi[j, i, i_s] * load
+    return normal, moment
+
+
+@njit(cache=True, inline="always")
+def _modal_mass(p, j, i, m, mu):
+    """Entry (i, m) of section j's modal mass matrix with the fraction mu of its propellant."""
+    return p.modal_mass[j, i, m] + mu * p.prop_modal_mass[j, i, m]
+
+
+@njit(cache=True, inline="always")
+def _burn_terms(y, p, f, rate):
+    """Add the variable-mass forces to ``f`` while the propellant burns at ``rate`` = -dmu/dt
+    (docs/model.md, section 6): ``+rate M_p(q) q_dot`` (the momentum the burnt propellant
+    had, with ``M_p`` the whole grain's mass matrix) and ``-m_dot J_e^T v_e`` (the exhaust
+    leaving the nozzle at the tail with the tail's velocity; the rest of its momentum is the
+    thrust), ``m_dot = rate * m_p``."""
+    nd = f.size
+    q = y[:nd]
+    qd = y[nd:]
+    vx = qd[0]
+    vy = qd[1]
+    m_p = p.prop_mass[0] + p.prop_mass[1]
+    f[0] += rate * m_p * vx
+    f[1] += rate * m_p * vy
+    off = 4
+    for j in range(2):
+        n = p.n_modes[j]
+        sg = p.side[j]
+        k = 2 + j
+        thd = qd[k]
+        c = np.cos(q[k])
+        s = np.sin(q[k])
+        ie = 0.0
+        ied = 0.0
+        e_m_e = 0.0
+        a_eta = 0.0
+        for i in range(n):
+            ie += p.prop_modal_inertia[j, i] * q[off + i]
+            ied += p.prop_modal_inertia[j, i] * qd[off + i]
+            a_eta += p.prop_modal_moment[j, i] * qd[off + i]
+            for m in range(n):
+                e_m_e += q[off + i] * p.prop_modal_mass[j, i, m] * q[off + m]
+        # column theta_j of M_R: s G n - (I.eta) e
+        ax = -sg * p.prop_first_moment[j] * s - ie * c
+        ay = sg * p.prop_first_moment[j] * c - ie * s
+        v_n = -vx * s + vy * c
+        f[0] += rate * (thd * ax - s * ied)
+        f[1] += rate * (thd * ay + c * ied)
+        f[k] += rate * (ax * vx + ay * vy + thd * (p.prop_second_moment[j] + e_m_e) + sg * a_eta)
+        for i in range(n):
+            a = off + i
+            row = p.prop_modal_inertia[j, i] * v_n + sg * p.prop_modal_moment[j, i] * thd
+            for m in range(n):
+                row += p.prop_modal_mass[j, i, m] * qd[off + m]
+            f[a] += rate * row
+        off += n
+    # the exhaust: -m_dot v_e at the tail of the aft section
+    n0 = p.n_modes[0]
+    sg = p.side[0]
+    c = np.cos(q[2])
+    s = np.sin(q[2])
+    u_tip = 0.0
+    ud_tip = 0.0
+    for i in range(n0):
+        u_tip += p.tip_phi[0, i] * q[4 + i]
+        ud_tip += p.tip_phi[0, i] * qd[4 + i]
+    # d r_tail / d theta1 = s L n - u e
+    dx = -sg * p.length[0] * s - u_tip * c
+    dy = sg * p.length[0] * c - u_tip * s
+    vex = vx + qd[2] * dx - s * ud_tip
+    vey = vy + qd[2] * dy + c * ud_tip
+    fx = -rate * m_p * vex
+    fy = -rate * m_p * vey
+    f[0] += fx
+    f[1] += fy
+    f[2] += fx * dx + fy * dy
+    f_n = -fx * s + fy * c
+    for i in range(n0):
+        f[4 + i] += p.tip_phi[0, i] * f_n
 
 
 @njit(cache=True)
@@ -329,25 +465,30 @@ def rhs(t, y, thrust_on, p, region=EXACT):
 
 
 @njit(cache=True)
-def mechanical_energy(y, p):
+def mechanical_energy(y, p, t=0.0):
     """Kinetic + elastic + joint + gravitational energy [J] (the conserved quantity
-    when aerodynamics, thrust and damping are off)."""
-    mass, _ = mass_matrix_and_forces(0.0, y, 0.0, p)
+    when aerodynamics, thrust and damping are off), with the propellant left at ``t``."""
+    mass, _ = mass_matrix_and_forces(t, y, 0.0, p)
     nd = mass.shape[0]
     qd = y[nd:]
     energy = 0.5 * qd @ (mass @ qd)
     g = p.gravity
-    energy += g * (p.mass[0] + p.mass[1]) * y[1]
+    mu = (
+        p.prop_on
+        * burn_state(t, p.thrust_time, p.thrust_curve, p.thrust_impulse, p.total_impulse)[1]
+    )
+    energy += g * (p.mass[0] + p.mass[1] + mu * (p.prop_mass[0] + p.prop_mass[1])) * y[1]
     off = 4
     for j in range(2):
         n = p.n_modes[j]
         th = y[2 + j]
         ie = 0.0
         for i in range(n):
-            ie += p.modal_inertia[j, i] * y[off + i]
+            ie += (p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]) * y[off + i]
             for m in range(n):
                 energy += 0.5 * y[off + i] * p.modal_stiff[j, i, m] * y[off + m]
-        energy += g * (p.side[j] * p.first_moment[j] * np.sin(th) + ie * np.cos(th))
+        gm = p.first_moment[j] + mu * p.prop_first_moment[j]
+        energy += g * (p.side[j] * gm * np.sin(th) + ie * np.cos(th))
         off += n
     delta = y[3] - y[2] - p.joint_offset
     energy += joint_energy(delta, p.joint_half_width, p.joint_stiffness)

@@ -21,6 +21,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from slenderflight.case import Case, CaseError, Solver, format_problems, problem_message
+from slenderflight.propulsion import read_rasp
 
 __all__ = [
     "MAX_CASE_BYTES",
@@ -37,8 +38,12 @@ __all__ = [
 MAX_CASE_BYTES = 1 << 20
 
 
-def case_from_dict(data: dict[str, Any], source: str = "<dict>") -> Case:
-    """Validate a plain dictionary as a case."""
+def case_from_dict(
+    data: dict[str, Any], source: str = "<dict>", base: str | Path | None = None
+) -> Case:
+    """Validate a plain dictionary as a case (a ``thrust.motor_file`` is read relative to
+    ``base``, else the working directory)."""
+    data = with_motor(data, base, source)
     try:
         return Case.model_validate(data)
     except ValidationError as err:
@@ -56,8 +61,9 @@ def solver_with(solver: Solver, **changes: Any) -> Solver:
         raise CaseError(problem_message("invalid solver options", lines)) from None
 
 
-def case_from_toml(text: str, source: str = "<string>") -> Case:
-    """Parse and validate TOML text; problem lines start with ``source:line:``."""
+def case_from_toml(text: str, source: str = "<string>", base: str | Path | None = None) -> Case:
+    """Parse and validate TOML text; problem lines start with ``source:line:``. A
+    ``thrust.motor_file`` is read relative to ``base`` (else the working directory)."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -66,6 +72,7 @@ def case_from_toml(text: str, source: str = "<string>") -> Case:
         raise CaseError(
             f"case file {source} is not a case: tables or arrays nested too deeply"
         ) from None
+    data = with_motor(data, base, source, line_prefix(text, source))
     try:
         return Case.model_validate(data)
     except ValidationError as err:
@@ -154,9 +161,46 @@ def _file_kind(mode: int) -> str:
 
 
 def load_case(path: str | Path) -> Case:
-    """Read and validate a TOML case file."""
+    """Read and validate a TOML case file (a ``thrust.motor_file`` relative to its folder)."""
     text = read_case_text(path)
-    return case_from_toml(text, source=os.fspath(path))
+    return case_from_toml(text, source=os.fspath(path), base=Path(path).parent)
+
+
+def with_motor(data: Any, base: str | Path | None, source: str, where=None) -> Any:
+    """``data`` with a ``thrust.motor_file`` (a RASP ``.eng`` file) read into
+    ``thrust.curve`` and ``thrust.motor`` (its designation), and the file's propellant mass
+    as ``propellant.mass`` where a ``[propellant]`` block gives none. The validated case
+    holds the curve itself, so it is complete without the file."""
+    thrust = data.get("thrust") if isinstance(data, dict) else None
+    if not isinstance(thrust, dict) or "motor_file" not in thrust:
+        return data
+
+    def fail(message: str) -> CaseError:
+        position = where(("thrust", "motor_file")) if where is not None else ""
+        return CaseError(
+            problem_message(f"invalid case {source}", [f"  {position}thrust.motor_file: {message}"])
+        )
+
+    name = thrust["motor_file"]
+    if not isinstance(name, str) or not name:
+        raise fail("must be the path of a RASP .eng motor file (a string)")
+    clash = [k for k in ("curve", "force", "burn_time") if k in thrust]
+    if clash:
+        raise fail(f"give motor_file or {' and '.join(clash)}, not both")
+    path = Path(name)
+    if not path.is_absolute():
+        path = Path(base if base is not None else ".") / path
+    try:
+        motor = read_rasp(path)
+    except CaseError as err:
+        raise fail(str(err)) from None
+    data = {**data, "thrust": {k: v for k, v in thrust.items() if k != "motor_file"}}
+    data["thrust"]["curve"] = {"time": list(motor.time), "force": list(motor.force)}
+    data["thrust"].setdefault("motor", motor.designation)
+    propellant = data.get("propellant")
+    if isinstance(propellant, dict) and "mass" not in propellant:
+        data["propellant"] = {**propellant, "mass": motor.propellant_mass}
+    return data
 
 
 _HEADER = """\

@@ -118,6 +118,7 @@ def linearize(
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
         wind_on=0.0,  # about straight flight through still air
+        gust_on=0.0,  # and without its gusts
     )
     jac = full_jacobian(arrays, reference_state(model, speed), 1.0 if thrust else 0.0)
     nd = lay.n_dof

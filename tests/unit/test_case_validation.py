@@ -5,6 +5,7 @@ One test per kind of mistake, through the TOML loader as a user meets it.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import tomli_w
 
@@ -56,10 +57,28 @@ def test_non_positive_mass_table(tmp_path):
 
 
 def test_non_monotonic_table(tmp_path):
-    """Table stations must be strictly increasing."""
+    """Table stations must be increasing."""
     table = {"x": [0.0, 1.5, 1.0, 2.5], "value": [1.0, 1.0, 1.0, 1.0]}
     msg = _error(tmp_path, lambda d: d["sections"][0].update(lift_slope=table))
-    assert "sections.0.lift_slope.x.2" in msg and "strictly increasing" in msg
+    assert "sections.0.lift_slope.x.2" in msg and "must be increasing" in msg
+
+
+def test_table_steps(tmp_path):
+    """A repeated station is a step: allowed once inside the section, the value after it
+    at the station itself; three equal stations, or a repeat at an end, are refused."""
+    from slenderflight.case import LiftTable
+
+    step = LiftTable(x=[0.0, 1.0, 1.0, 2.5], value=[1.0, 1.0, 3.0, 3.0])
+    assert step.evaluate(np.array([0.5, 1.0 - 1e-12, 1.0, 2.0])).tolist() == [
+        1.0,
+        1.0,
+        3.0,
+        3.0,
+    ]
+    for x, where in (([0.0, 1.0, 1.0, 1.0, 2.5], "x.3"), ([0.0, 0.0, 1.0, 2.5], "x.1")):
+        table = {"x": x, "value": [1.0] * len(x)}
+        msg = _error(tmp_path, lambda d, t=table: d["sections"][0].update(lift_slope=t))
+        assert f"sections.0.lift_slope.{where}" in msg
 
 
 def test_table_must_span_section(tmp_path):

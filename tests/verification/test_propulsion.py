@@ -1,0 +1,316 @@
+"""Thrust curves, motor files and the propellant's burn-off (docs/model.md, section 6).
+
+References: the rocket equation and the vertical burn in closed form; the conservation of
+the momentum and angular momentum of vehicle plus exhaust (vacuum, no gravity), which the
+variable-mass terms must satisfy whatever the motion; Rayleigh-Ritz bounds against modes
+re-solved for each mass state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+import tomli_w
+
+import slenderflight as sf
+from slenderflight.dynamics import mass_matrix_and_forces
+from slenderflight.io import case_from_toml, case_to_toml
+from slenderflight.modes import section_modes
+from slenderflight.propulsion import parse_rasp
+
+from conftest import case_dict
+
+pytestmark = pytest.mark.numerics
+
+#: A motor file as thrustcurve.org writes them: comments, header, no (0, 0) point.
+ENG = """\
+; a test motor
+; designation diameter length delays propellant total manufacturer
+T40 150 1200 0 40.0 52.0 Test
+0.1 8000.0
+1.0 6000.0  ; regressive
+1.5 0.0
+"""
+DRY = 100.0  # kg: the paper case's 25 + 75
+GRAIN = {"x_start": 1.0, "x_end": 2.4}
+
+
+def burn_case(tmp_path, n_modes=0, **changes) -> sf.Case:
+    """The paper case with the test motor (from its file) and its 40 kg grain."""
+    (tmp_path / "t40.eng").write_text(ENG)
+    d = case_dict(n_modes, **changes)
+    d["thrust"] = {"motor_file": "t40.eng"}
+    d["propellant"] = dict(GRAIN)
+    path = tmp_path / "case.toml"
+    path.write_text(tomli_w.dumps(d))
+    return sf.load_case(path)
+
+
+def mass_left(t: float) -> float:
+    """Vehicle mass at t of the test motor [kg]: 40 kg burnt in proportion to the impulse."""
+    motor = parse_rasp(ENG)
+    tt, ff = np.array(motor.time), np.array(motor.force)
+    burnt = scipy.integrate.quad(lambda s: np.interp(s, tt, ff), 0.0, t, points=tt[1:-1])[0]
+    return DRY + 40.0 * (1.0 - burnt / motor.total_impulse)
+
+
+def test_motor_file_is_read(tmp_path):
+    """The file's curve (with the format's implicit (0, 0) point), designation and
+    propellant mass reach the case; the case written back is complete without the file."""
+    case = burn_case(tmp_path)
+    assert case.thrust.curve.time == [0.0, 0.1, 1.0, 1.5]
+    assert case.thrust.curve.force == [0.0, 8000.0, 6000.0, 0.0]
+    assert case.thrust.motor == "T40" and case.propellant.mass == 40.0
+    assert case.thrust.burn_end == 1.5
+    assert case.thrust.total_impulse == pytest.approx(400.0 + 6300.0 + 1500.0, rel=1e-15)
+    again = case_from_toml(case_to_toml(case))
+    assert again == case
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("0.1 10\n", ":1: the header must read"),
+        ("M 1 2 0 1 2 X\n0.5 10\n0.4 0\n", ":3: time must increase"),
+        ("M 1 2 0 1 2 X\n0.5 ten\n", ":2: time and thrust must be numbers"),
+        ("M 1 2 0 3 2 X\n0.5 10\n", "propellant mass 3 kg exceeds the total mass 2 kg"),
+        ("M 1 2 0 1 2 X\n0.5 10\n1 0\nN 1 2 0 1 2 X\n", ":4: a second motor"),
+        ("M 1 2 0 1 2 X\n", "no thrust points"),
+        ("M 1 2 0 1 2 X\n0.5 -1\n", "must be finite and >= 0"),
+    ],
+)
+def test_bad_motor_files(tmp_path, text, expected):
+    """Each mistake in a motor file is one CaseError naming the case field, the file and
+    its line."""
+    (tmp_path / "m.eng").write_text(text)
+    d = case_dict(0, thrust={"motor_file": "m.eng"})
+    del d["thrust"]["force"], d["thrust"]["burn_time"]
+    (tmp_path / "c.toml").write_text(tomli_w.dumps(d))
+    with pytest.raises(sf.CaseError) as err:
+        sf.load_case(tmp_path / "c.toml")
+    assert "thrust.motor_file" in str(err.value) and expected in str(err.value)
+    assert "m.eng" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("change", "field", "words"),
+    [
+        ({"thrust": {"motor_file": "t40.eng", "force": 10.0}}, "thrust.motor_file", "not both"),
+        ({"thrust": {"motor_file": "absent.eng"}}, "thrust.motor_file", "cannot read"),
+        ({"thrust": {"force": 0.0}, "propellant": {"mass": 1.0, **GRAIN}}, "propellant", "thrust"),
+        ({"propellant": {"mass": 1.0, "x_start": 1.0, "x_end": 2.6}}, "propellant.x_end", "aft"),
+        ({"propellant": {"mass": 1.0, "x_start": 2.0, "x_end": 1.0}}, "propellant.x_end", "beyond"),
+        ({"propellant": dict(GRAIN)}, "propellant.mass", "give the propellant mass"),
+        (
+            {"thrust": {"force": 10.0, "curve": {"time": [0.0, 1.0], "force": [5.0, 5.0]}}},
+            "thrust.curve",
+            "not both",
+        ),
+        (
+            {
+                "thrust": {
+                    "force": 0,
+                    "burn_time": 0,
+                    "curve": {"time": [0.1, 1.0], "force": [5, 5]},
+                }
+            },
+            "thrust.curve.time.0",
+            "time 0",
+        ),
+    ],
+)
+def test_propulsion_errors(tmp_path, change, field, words):
+    """Bad propulsion inputs name their field."""
+    (tmp_path / "t40.eng").write_text(ENG)
+    d = case_dict(0)
+    for key, value in change.items():
+        if key == "thrust" and ("motor_file" in value or "curve" in value):
+            if "force" not in value:
+                d["thrust"].pop("force")
+                d["thrust"].pop("burn_time")
+            d["thrust"].update(value)
+        elif isinstance(d.get(key), dict):
+            d[key].update(value)
+        else:
+            d[key] = value
+    (tmp_path / "c.toml").write_text(tomli_w.dumps(d))
+    with pytest.raises(sf.CaseError) as err:
+        sf.load_case(tmp_path / "c.toml")
+    assert field in str(err.value) and words in str(err.value)
+
+
+def test_curve_of_two_equal_points_is_the_constant_thrust():
+    """A curve of two equal points is today's constant thrust, bit for bit (an elastic
+    flight with contacts: the paper case)."""
+    base = sf.case_from_dict(case_dict(2, solver={"max_time": 8.0}))
+    curve = sf.case_from_dict(
+        case_dict(
+            2,
+            thrust={"force": 0.0, "burn_time": 0.0, "curve": {"time": [0, 5], "force": [3e4, 3e4]}},
+            solver={"max_time": 8.0},
+        )
+    )
+    a, b = sf.simulate(sf.assemble(base)), sf.simulate(sf.assemble(curve))
+    assert np.array_equal(a.t, b.t) and np.array_equal(a.y, b.y)
+
+
+def _burn_flight(case: sf.Case, **options) -> sf.Trajectory:
+    return sf.simulate(sf.assemble(case), rtol=1e-11, atol=1e-11, sample_rate=100.0, **options)
+
+
+def test_rocket_equation_in_vacuum(tmp_path):
+    """Vacuum, no gravity, thrust along the axis: the speed gain at burn-out is the rocket
+    equation ``c ln(m0/m1)`` with ``c = I_total / m_p`` (thrust proportional to the mass
+    flow), and the distance flown is the integral of that speed over the burn (SciPy
+    quadrature of the closed-form speed). Observed relative errors 6.2e-12 (speed) and
+    1.6e-12 (distance) at rtol 1e-11; the bound 1e-9."""
+    case = burn_case(
+        tmp_path,
+        gravity=0.0,
+        aerodynamics={"enabled": False},
+        initial={"speed": 100.0, "launch_angle_deg": 30.0},
+        solver={"max_time": 2.0},
+    )
+    traj = _burn_flight(case)
+    nd = traj.model.layout.n_dof
+    k = int(np.flatnonzero(traj.t == 1.5)[0])
+    c = case.thrust.total_impulse / 40.0
+    v_b = np.hypot(*traj.y[k, nd : nd + 2])
+    assert v_b == pytest.approx(100.0 + c * math.log(140.0 / 100.0), rel=1e-9)
+
+    def speed(t):
+        return 100.0 + c * math.log(140.0 / mass_left(t))
+
+    dist = scipy.integrate.quad(speed, 0.0, 1.5, points=[0.1, 1.0], epsabs=0, epsrel=1e-13)[0]
+    assert math.hypot(traj.y[k, 0], traj.y[k, 1]) == pytest.approx(dist, rel=1e-9)
+    # after burn-out the vehicle is the dry one and coasts at constant speed
+    assert np.hypot(*traj.y[-1, nd : nd + 2]) == pytest.approx(v_b, rel=1e-12)
+
+
+def test_vertical_burn_with_gravity(tmp_path):
+    """A vertical burn in vacuum under gravity: ``v(t_b) = v0 + c ln(m0/m1) - g t_b`` and
+    the height is its integral (closed form of the speed, SciPy quadrature)."""
+    case = burn_case(
+        tmp_path,
+        aerodynamics={"enabled": False},
+        initial={"speed": 50.0, "launch_angle_deg": 90.0},
+        solver={"max_time": 1.5},
+    )
+    traj = _burn_flight(case)
+    nd = traj.model.layout.n_dof
+    g, c = case.gravity, case.thrust.total_impulse / 40.0
+    assert traj.y[-1, nd + 1] == pytest.approx(50.0 + c * math.log(1.4) - g * 1.5, rel=1e-9)
+
+    def speed(t):
+        return 50.0 + c * math.log(140.0 / mass_left(t)) - g * t
+
+    height = scipy.integrate.quad(speed, 0.0, 1.5, points=[0.1, 1.0], epsabs=0, epsrel=1e-13)[0]
+    assert traj.y[-1, 1] == pytest.approx(height, rel=1e-9)
+    assert abs(traj.y[-1, 0]) < 1e-9 * height
+
+
+def _tail(y, p, nd):
+    """Tail position, velocity and exhaust direction of the aft section (dynamics.py)."""
+    q, qd = y[:nd], y[nd:]
+    n0 = int(p.n_modes[0])
+    sg, length = p.side[0], p.length[0]
+    c, s = math.cos(q[2]), math.sin(q[2])
+    u, ud = p.tip_phi[0, :n0] @ q[4 : 4 + n0], p.tip_phi[0, :n0] @ qd[4 : 4 + n0]
+    slope = p.tip_slope[0, :n0] @ q[4 : 4 + n0]
+    r = np.array([q[0] + sg * length * c - u * s, q[1] + sg * length * s + u * c])
+    d = np.array([-sg * length * s - u * c, sg * length * c - u * s])
+    v = qd[:2] + qd[2] * d + ud * np.array([-s, c])
+    return r, v, q[2] + sg * slope
+
+
+def test_momentum_of_vehicle_and_exhaust_is_conserved():
+    """In vacuum without gravity the momentum and angular momentum of vehicle plus exhaust
+    are constant, whatever the motion: here an elastic vehicle (2 modes per section),
+    pitching, with the joint rattling in its dead band and a misaligned thrust, burning
+    25 kg off. The vehicle's are ``M(q, t) q_dot`` (the ``X, Y`` rows; ``R x P`` plus the two
+    pitch rows about the origin); the exhaust leaves the tail at ``w = v_e - c t_e`` at the
+    rate ``m_dot = m_p F / I``, so it carries ``int m_dot w dt`` and ``int r_e x m_dot w dt``
+    (Simpson on 20 kHz samples). Observed drift 2.9e-14, 1.5e-13 and 1.0e-12 of each
+    quantity's scale at rtol 1e-11, while the exhaust carries 0.9 %, 9 % and 49 % of it;
+    bound 1e-8."""
+    d = case_dict(
+        2,
+        gravity=0.0,
+        aerodynamics={"enabled": False},
+        thrust={
+            "force": 5000.0,
+            "burn_time": 0.5,
+            "misalignment_amplitude_deg": 1.0,
+            "misalignment_frequency": 40.0,
+        },
+        initial={
+            "speed": 80.0,
+            "launch_angle_deg": 20.0,
+            "pitch_rate": 0.8,
+            "joint_angle_deg": 0.05,
+        },
+        joint={"stiffness": 6.0e4, "freeplay_total_deg": 0.2},
+        propellant={"mass": 25.0, **GRAIN},
+        solver={"max_time": 0.5},
+    )
+    model = sf.assemble(sf.case_from_dict(d))
+    traj = sf.simulate(model, rtol=1e-11, atol=1e-12, sample_rate=20000.0)
+    assert traj.n_switches >= 2  # the joint moved across its dead band
+    p, nd = model.arrays, model.layout.n_dof
+    mdot = 25.0 * 5000.0 / (5000.0 * 0.5)
+    moment = np.empty((traj.t.size, 3))
+    flux = np.empty((traj.t.size, 3))
+    for i, (t, y) in enumerate(zip(traj.t, traj.y, strict=True)):
+        mass, _ = mass_matrix_and_forces(t, y, 1.0, p)
+        lower = np.tril(mass)
+        mom = (lower + np.tril(mass, -1).T) @ y[nd:]
+        moment[i] = mom[0], mom[1], y[0] * mom[1] - y[1] * mom[0] + mom[2] + mom[3]
+        r, v, th3 = _tail(y, p, nd)
+        th3 += p.misalignment_amplitude * math.sin(p.misalignment_frequency * t)
+        w = mdot * v - 5000.0 * np.array([math.cos(th3), math.sin(th3)])
+        flux[i] = w[0], w[1], r[0] * w[1] - r[1] * w[0]
+    keep = np.r_[True, np.diff(traj.t) > 0]  # events repeat a sample time
+    t, moment, flux = traj.t[keep], moment[keep], flux[keep]
+    carried = scipy.integrate.cumulative_simpson(flux, x=t, axis=0, initial=0.0)
+    total = moment + carried
+    scale = np.abs(moment).max(axis=0) + np.abs(carried).max(axis=0)
+    drift = np.abs(total - total[0]).max(axis=0) / scale
+    assert np.all(drift < 1e-8), drift
+    assert np.all(np.abs(carried[-1]) > 1e-3 * scale)  # the exhaust's share is not small
+
+
+@pytest.mark.parametrize("fraction", [1.0, 0.5, 0.1])
+def test_modes_through_the_burn(fraction):
+    """The modal basis is the dry section's (exact from burn-out on); during the burn the
+    frequencies are the Rayleigh-Ritz values of ``(K, M_dry + mu M_p)`` in it. Against modes
+    re-solved for the section with that much propellant (a mass table with steps at the
+    grain's ends): every Ritz frequency is an upper bound, and the first three are within
+    twice the errors measured (modes 1-3 at fraction 1: 2.2e-6, 2.1e-4, 4.1e-3; at 0.5:
+    1.3e-6, 1.1e-4, 1.9e-3; at 0.1: 1.6e-7, 1.1e-5, 1.4e-4; the fourth 2.8e-2, 1.0e-2,
+    8.0e-4; docs/model.md, section 6)."""
+    grain = 40.0 / (GRAIN["x_end"] - GRAIN["x_start"])
+    d = case_dict(4, propellant={"mass": 40.0, **GRAIN})
+    model = sf.assemble(sf.case_from_dict(d))
+    p = model.arrays
+    k = p.modal_stiff[0, :4, :4]
+    m = p.modal_mass[0, :4, :4] + fraction * p.prop_modal_mass[0, :4, :4]
+    ritz = np.sqrt(scipy.linalg.eigh(k, m, eigvals_only=True))
+    section = model.case.sections[0]
+    x0, x1 = GRAIN["x_start"], GRAIN["x_end"]
+    table = {
+        "x": [0.0, x0, x0, x1, x1, section.length],
+        "value": [10.0, 10.0, 10.0 + fraction * grain, 10.0 + fraction * grain, 10.0, 10.0],
+    }
+    loaded = section.model_copy(
+        update={"mass_per_length": sf.case.MassTable(**table), "n_elements": 100}
+    )
+    exact = section_modes(loaded).frequencies[:4]
+    error = ritz / exact - 1.0
+    assert np.all(error > -1e-6), error
+    measured = {1.0: [2.2e-6, 2.1e-4, 4.1e-3], 0.5: [1.3e-6, 1.1e-4, 1.9e-3]}
+    measured[0.1] = [1.6e-7, 1.1e-5, 1.4e-4]
+    assert np.all(error[:3] < 2.0 * np.array(measured[fraction])), error
