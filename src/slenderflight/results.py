@@ -1,8 +1,14 @@
 """Result objects: a flight's samples, status, derived quantities and summary.
 
 A :class:`Trajectory` holds the sampled state and the joint contact region at each sample,
-the list of events (contact switches, burn-out, impact) and the run status. Derived
+the list of events (contact switches, burn-out, apogee, impact) and the run status. Derived
 quantities are computed after the solve, never inside the right-hand side.
+
+The samples are the flight's output grid (``solver.sample_rate``) plus the state at every
+event and at the end (see :mod:`slenderflight.simulation`). The maxima of the summary are
+taken over those samples: their values and times are to the sample spacing, exact where
+the maximum falls on an event. ``docs/outputs.md`` lists every summary key and NetCDF
+variable.
 """
 
 from __future__ import annotations
@@ -18,13 +24,17 @@ import numpy as np
 from numba import njit
 
 from slenderflight.assembly import Model
-from slenderflight.atmosphere import wind_of
+from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.io import case_to_toml
 from slenderflight.joint import joint_moment, region_name
 from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
     import xarray as xr
+
+#: No angle of attack below this speed through the air [m/s] (as the validity limit:
+#: ``integrate.common.validity_margin``, ``simulation.limit_name``).
+MIN_AIR_SPEED = 1.0
 
 
 class Status(enum.Enum):
@@ -89,7 +99,17 @@ class Trajectory:
         return out
 
     def derived(self) -> dict[str, np.ndarray]:
-        """Derived time histories (SI, radians)."""
+        """Derived time histories at the samples (SI, radians; see ``docs/outputs.md``).
+
+        ``angle_of_attack1/2`` is the angle between each section's axis and the joint's
+        velocity through the air at every sample (0 at rest); ``aero_angle_of_attack1/2`` is
+        the same where it is reported: NaN where there is no air (aerodynamics off or zero
+        density) or below ``MIN_AIR_SPEED`` through the air. ``air_speed``, ``mach`` and
+        ``dynamic_pressure`` use the joint's velocity through the air (the ground velocity
+        less the wind at its altitude) and the case's atmosphere at the joint's altitude, as
+        the aerodynamic loads do; the Mach number is given also where there is no air (the
+        speed over the atmosphere's speed of sound), the dynamic pressure is 0 there.
+        """
         p = self.model.arrays
         lay = self.model.layout
         y = self.y
@@ -104,26 +124,68 @@ class Trajectory:
             "altitude": y[:, 1],
             "flight_path_angle": np.arctan2(y[:, nd + 1], y[:, nd]),
         }
+        vx, vy = y[:, nd] - wind_of(p, y[:, 1]), y[:, nd + 1]  # through the air
+        alphas = []
         for j in range(2):
             th = y[:, 2 + j]
-            vx, vy = y[:, nd] - wind_of(p, y[:, 1]), y[:, nd + 1]  # through the air
             u_ax = vx * np.cos(th) + vy * np.sin(th)
             v_n = -vx * np.sin(th) + vy * np.cos(th)
-            out[f"angle_of_attack{j + 1}"] = np.arctan2(-v_n, u_ax)
+            alphas.append(np.arctan2(-v_n, u_ax))
+            out[f"angle_of_attack{j + 1}"] = alphas[j]
             eta = y[:, lay.eta(j)]
             out[f"tip_deflection{j + 1}"] = eta @ p.tip_phi[j, : lay.n_modes[j]]
+        density, sound = _air_tables(
+            np.ascontiguousarray(y[:, 1], dtype=float),
+            p.atmosphere_altitude,
+            p.atmosphere_density,
+            p.atmosphere_scale_height,
+            p.sound_altitude,
+            p.sound_speed,
+        )
+        density = p.aero_on * density  # as the right-hand side: no air without aerodynamics
+        air_speed = np.hypot(vx, vy)
+        out["air_speed"] = air_speed
+        out["mach"] = air_speed / sound
+        out["dynamic_pressure"] = 0.5 * density * air_speed**2
+        in_air = (p.aero_on > 0.0) & (density > 0.0) & (vx * vx + vy * vy > MIN_AIR_SPEED**2)
+        for j in range(2):
+            out[f"aero_angle_of_attack{j + 1}"] = np.where(in_air, alphas[j], np.nan)
         return out
 
     # ---------------------------------------------------------------- summary
     def summary(self) -> dict:
-        """Range, apogee, flight time, final attitude, impact speed, switches and status.
+        """Range, apogee, flight time, final attitude, impact speed, switches and status,
+        burn-out, the peaks of the flight's loads and the time on each joint region.
 
-        ``impact_speed_m_s`` is None unless the flight ended at ground impact.
+        Every value is a number, a string or None (JSON as it is: no NaN). Keys and units
+        are listed in ``docs/outputs.md``:
+
+        * ``impact_speed_m_s`` is None unless the flight ended at ground impact;
+        * ``burnout_time_s`` / ``burnout_speed_m_s``: the model's burn time and the ground
+          speed at the first sample at or after it (the burn-out event's); None without
+          thrust or when the flight ended before burn-out;
+        * ``apogee_time_s``: the time of the located apogee event (the highest one if there
+          are several); None when no apogee was located (still climbing at the end, or
+          never climbing);
+        * ``max_mach`` and ``max_dynamic_pressure_pa`` (through the air, see
+          :meth:`derived`), ``max_angle_of_attack{1,2}_deg`` (absolute value; None where it
+          is never reported, e.g. in vacuum) and ``max_joint_moment_n_m`` (absolute value
+          of the spring's and the damper's moment), each with its ``..._time_s`` (the first
+          sample where the maximum is reached);
+        * ``time_lower_s``, ``time_slack_s``, ``time_upper_s``: :meth:`region_times`.
+
+        The maxima are taken over the stored samples (the output grid, every event and the
+        end state): their values and times are to the sample spacing
+        (``1 / solver.sample_rate``), exact where the maximum falls on an event.
         """
+        return self._summary(self.derived())
+
+    def _summary(self, d: dict[str, np.ndarray]) -> dict:
+        """:meth:`summary` from the histories of :meth:`derived`."""
         lay = self.model.layout
         nd = lay.n_dof
         last = self.y[-1]
-        return {
+        out = {
             "case": self.model.case.name,
             "status": self.status.name.lower(),
             "message": self.message,
@@ -141,40 +203,71 @@ class Trajectory:
             "rhs_evaluations": int(self.n_rhs),
             "wall_time_s": float(self.wall_time),
         }
+        t = self.t
+        burn = float(self.model.burn_time)
+        out["burnout_time_s"] = out["burnout_speed_m_s"] = None
+        if burn > 0.0 and t[-1] >= burn:
+            i = int(np.searchsorted(t, burn, side="left"))  # the burn-out event's sample
+            out["burnout_time_s"] = burn
+            out["burnout_speed_m_s"] = _finite_or_none(d["speed"][i])
+        out["apogee_time_s"] = self._apogee_time()
+        out["max_mach"], out["max_mach_time_s"] = _peak(t, d["mach"])
+        q, t_q = _peak(t, d["dynamic_pressure"])
+        out["max_dynamic_pressure_pa"], out["max_dynamic_pressure_time_s"] = q, t_q
+        for j in (1, 2):
+            alpha, t_alpha = _peak(t, np.abs(d[f"aero_angle_of_attack{j}"]))
+            out[f"max_angle_of_attack{j}_deg"] = None if alpha is None else math.degrees(alpha)
+            out[f"max_angle_of_attack{j}_time_s"] = t_alpha
+        m, t_m = _peak(t, np.abs(d["joint_moment"]))
+        out["max_joint_moment_n_m"], out["max_joint_moment_time_s"] = m, t_m
+        for region, seconds in self.region_times().items():
+            out[f"time_{region}_s"] = float(seconds)
+        return out
+
+    def _apogee_time(self) -> float | None:
+        """The time of the highest located apogee (an event, so one of the samples)."""
+        times = [e.t for e in self.events if e.kind == "apogee"]
+        if not times:
+            return None
+        rows = np.minimum(np.searchsorted(self.t, times), self.t.size - 1)
+        heights = self.y[rows, 1]
+        return float(times[int(np.argmax(heights))])
 
     # ---------------------------------------------------------------- export
     def to_xarray(self) -> xr.Dataset:
-        """All states and derived quantities on a ``time`` coordinate."""
+        """All states and derived quantities on a ``time`` coordinate, each with ``units``
+        and ``long_name``; the summary (:meth:`summary`) as global attributes (a key whose
+        value is None is absent), with the events, the case file and the version.
+
+        The samples are the output grid plus every event and the end state (their times are
+        irregular near events). Variables and attributes: ``docs/outputs.md``.
+        """
         import xarray as xr
 
         lay = self.model.layout
         names = lay.coordinate_names()
         data = {}
-        units = {"X": "m", "Y": "m", "theta1": "rad", "theta2": "rad"}
         for i, name in enumerate(names):
-            unit = units.get(name, "m")
-            data[name] = ("time", self.y[:, i], {"units": unit})
-            data[f"{name}_rate"] = ("time", self.y[:, lay.n_dof + i], {"units": f"{unit}/s"})
-        derived_units = {
-            "joint_angle": "rad",
-            "joint_rate": "rad/s",
-            "joint_moment": "N m",
-            "speed": "m/s",
-            "altitude": "m",
-            "flight_path_angle": "rad",
-            "angle_of_attack1": "rad",
-            "angle_of_attack2": "rad",
-            "tip_deflection1": "m",
-            "tip_deflection2": "m",
-        }
-        for name, values in self.derived().items():
-            data[name] = ("time", values, {"units": derived_units[name]})
+            unit, long_name = _state_meta(name)
+            data[name] = ("time", self.y[:, i], {"units": unit, "long_name": long_name})
+            data[f"{name}_rate"] = (
+                "time",
+                self.y[:, lay.n_dof + i],
+                {"units": f"{unit}/s", "long_name": f"rate of {long_name}"},
+            )
+        derived = self.derived()
+        for name, values in derived.items():
+            unit, long_name = DERIVED_META[name]
+            data[name] = ("time", values, {"units": unit, "long_name": long_name})
         data["contact_region"] = (
             "time",
             self.region.astype(np.int8),
-            {"description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0)"},
+            {
+                "description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0)",
+                "long_name": "joint contact region",
+            },
         )
-        summary = self.summary()
+        summary = self._summary(derived)
         attrs = {
             k: (v if not isinstance(v, bool) else int(v))
             for k, v in summary.items()
@@ -183,7 +276,8 @@ class Trajectory:
         attrs["slenderflight_version"] = package_version()
         attrs["events"] = json.dumps([[e.t, e.kind, e.detail] for e in self.events])
         attrs["case_toml"] = case_to_toml(self.model.case)
-        return xr.Dataset(data, coords={"time": ("time", self.t, {"units": "s"})}, attrs=attrs)
+        time = ("time", self.t, {"units": "s", "long_name": "time since launch"})
+        return xr.Dataset(data, coords={"time": time}, attrs=attrs)
 
     def summary_file(self) -> dict:
         """What ``summary.json`` holds: :meth:`summary`, the package version and the case."""
@@ -234,3 +328,76 @@ def _joint_moments(delta, half_width, stiffness):
     for i in range(delta.size):
         out[i] = joint_moment(delta[i], half_width, stiffness)
     return out
+
+
+@njit(cache=True)
+def _air_tables(altitude, atm_altitude, atm_density, scale_height, sound_altitude, sound_speed):
+    """Density [kg/m^3] and speed of sound [m/s] at each altitude, by the right-hand side's
+    own table look-up (:func:`slenderflight.atmosphere.density_at`)."""
+    density = np.empty(altitude.size)
+    sound = np.empty(altitude.size)
+    for i in range(altitude.size):
+        density[i] = density_at(altitude[i], atm_altitude, atm_density, scale_height)
+        sound[i] = density_at(altitude[i], sound_altitude, sound_speed, np.inf)
+    return density, sound
+
+
+def _finite_or_none(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _peak(t: np.ndarray, values: np.ndarray) -> tuple[float | None, float | None]:
+    """The largest finite value and the time of its first sample; (None, None) if none."""
+    finite = np.isfinite(values)
+    if not finite.any():
+        return None, None
+    i = int(np.argmax(np.where(finite, values, -np.inf)))
+    return float(values[i]), float(t[i])
+
+
+_SECTION = {1: "section 1 (aft)", 2: "section 2 (forward)"}
+
+#: ``(units, long_name)`` of each history of :meth:`Trajectory.derived`.
+DERIVED_META: dict[str, tuple[str, str]] = {
+    "joint_angle": ("rad", "joint angle theta2 - theta1"),
+    "joint_rate": ("rad/s", "joint angle rate"),
+    "joint_moment": (
+        "N m",
+        "joint moment: dead-band spring plus damper (+M on section 1, -M on section 2)",
+    ),
+    "speed": ("m/s", "ground speed of the joint"),
+    "altitude": ("m", "altitude of the joint"),
+    "flight_path_angle": ("rad", "flight-path angle of the joint's ground velocity"),
+    **{
+        f"angle_of_attack{j}": (
+            "rad",
+            f"angle of attack of {_SECTION[j]} through the air, at every sample",
+        )
+        for j in (1, 2)
+    },
+    **{f"tip_deflection{j}": ("m", f"tip deflection of {_SECTION[j]}") for j in (1, 2)},
+    "air_speed": ("m/s", "speed of the joint through the air (ground velocity less the wind)"),
+    "mach": ("1", "Mach number: air speed over the speed of sound at the joint's altitude"),
+    "dynamic_pressure": ("Pa", "dynamic pressure 0.5 rho V^2 of the air speed (0 without air)"),
+    **{
+        f"aero_angle_of_attack{j}": (
+            "rad",
+            f"angle of attack of {_SECTION[j]} where reported "
+            f"(NaN without air or below {MIN_AIR_SPEED:g} m/s air speed)",
+        )
+        for j in (1, 2)
+    },
+}
+
+
+def _state_meta(name: str) -> tuple[str, str]:
+    """``(units, long_name)`` of a generalised coordinate."""
+    if name == "X":
+        return "m", "downrange position of the joint"
+    if name == "Y":
+        return "m", "altitude of the joint"
+    if name.startswith("theta"):
+        return "rad", f"pitch angle of {_SECTION[int(name[5:])]}"
+    j, i = name[3:].split("_")  # eta{j}_{i}
+    return "m", f"modal coordinate {i} of {_SECTION[int(j)]} (its tip deflection)"

@@ -153,9 +153,10 @@ def test_the_study_layer_gives_each_flight_as_flown_alone(reduced):
     for job in rep.plan.jobs():
         alone = fly(job)
         rec = rep.records[job.key]
-        for key, value in alone.summary.items():
+        assert len(rec.summary) > 20
+        for key, value in rec.summary.items():
             if key not in ("wall_time_s", "case"):
-                assert rec.summary[key] == value, (job.key, key)
+                assert value == alone.summary[key], (job.key, key)
         assert rec.region_times == alone.region_times
         assert rec.coast_region_times == alone.coast_region_times
         assert rec.burn_time == alone.burn_time

@@ -58,6 +58,19 @@ SUMMARY_COLUMNS: dict[str, pa.DataType] = {
     "final_pitch_forward_deg": pa.float64(),
     "final_joint_angle_deg": pa.float64(),
     "joint_switches": pa.int64(),
+    "burnout_time_s": pa.float64(),
+    "burnout_speed_m_s": pa.float64(),
+    "apogee_time_s": pa.float64(),
+    "max_mach": pa.float64(),
+    "max_mach_time_s": pa.float64(),
+    "max_dynamic_pressure_pa": pa.float64(),
+    "max_dynamic_pressure_time_s": pa.float64(),
+    "max_angle_of_attack1_deg": pa.float64(),
+    "max_angle_of_attack1_time_s": pa.float64(),
+    "max_angle_of_attack2_deg": pa.float64(),
+    "max_angle_of_attack2_time_s": pa.float64(),
+    "max_joint_moment_n_m": pa.float64(),
+    "max_joint_moment_time_s": pa.float64(),
 }
 #: Seconds on each joint region over the flight, and after burn-out (the coast).
 REGION_COLUMNS: dict[str, pa.DataType] = {
