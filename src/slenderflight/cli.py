@@ -38,7 +38,19 @@ _UNITS = {
     "final_joint_angle_deg": "deg",
     "impact_speed_m_s": "m/s",
     "wall_time_s": "s",
+    "burnout_time_s": "s",
+    "burnout_speed_m_s": "m/s",
+    "apogee_time_s": "s",
+    "max_dynamic_pressure_pa": "Pa",
+    "max_angle_of_attack1_deg": "deg",
+    "max_angle_of_attack2_deg": "deg",
+    "max_joint_moment_n_m": "N m",
+    "time_lower_s": "s",
+    "time_slack_s": "s",
+    "time_upper_s": "s",
 }
+_UNITS.update({f"max_{k}_time_s": "s" for k in ("mach", "dynamic_pressure", "joint_moment")})
+_UNITS.update({f"max_angle_of_attack{j}_time_s": "s" for j in (1, 2)})
 
 
 class _Progress:
@@ -555,16 +567,38 @@ def cmd_study_plot(args) -> int:
     return 0
 
 
+#: The packaged example cases besides the paper's (``slenderflight example --name``), with
+#: the files each needs beside it.
+EXAMPLES = {"hpr-m2245": ("hpr_m2245.toml", ("Cesaroni_9977M2245-P.eng",))}
+
+
 def cmd_example(args) -> int:
-    """Write the built-in paper case as a TOML case file (temporary file, then rename)."""
+    """Write the built-in paper case (or a packaged example, with its motor file beside it)
+    as a TOML case file (temporary file, then rename)."""
+    from importlib.resources import files
+
     from slenderflight.output import check_file_target, package_version, write_file_atomic
 
-    check_file_target(args.output)
-    text = f"# written by slenderflight {package_version()}\n" + case_to_toml(
-        paper_case(args.modes)
-    )
-    path = write_file_atomic(args.output, text)
-    print(f"wrote {path}")
+    if args.name == "paper":
+        args.output = "paper_case.toml" if args.output is None else args.output
+        check_file_target(args.output)
+        text = f"# written by slenderflight {package_version()}\n" + case_to_toml(
+            paper_case(args.modes)
+        )
+        path = write_file_atomic(args.output, text)
+        print(f"wrote {path}")
+        return 0
+    if args.modes != 2:
+        raise UsageError("--modes is for the paper case; edit n_modes in the example's file")
+    case_file, extra = EXAMPLES[args.name]
+    output = "hpr_m2245.toml" if args.output is None else args.output
+    folder = Path(output).parent
+    source = files("slenderflight") / "examples"
+    targets = [(case_file, Path(output))] + [(name, folder / name) for name in extra]
+    for _, target in targets:
+        check_file_target(target)
+    written = [write_file_atomic(t, (source / name).read_text("utf-8")) for name, t in targets]
+    print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 
 
@@ -652,8 +686,19 @@ def build_parser() -> argparse.ArgumentParser:
     spl.add_argument("-o", "--output", help="output directory (default: DIRECTORY/plots)")
     spl.set_defaults(func=cmd_study_plot)
 
-    example = sub.add_parser("example", help="write the paper's test case as a case file")
-    example.add_argument("-o", "--output", default="paper_case.toml", help="file to write")
+    example = sub.add_parser(
+        "example", help="write the paper's test case (or a packaged example) as a case file"
+    )
+    example.add_argument(
+        "--name",
+        choices=("paper", *EXAMPLES),
+        default="paper",
+        help="paper (default), or hpr-m2245: a high-power rocket on a real motor with "
+        "burn-off, Mach tables, ISA, wind and a gust (its motor file is written beside it)",
+    )
+    example.add_argument(
+        "-o", "--output", default=None, help="file to write (paper_case.toml, hpr_m2245.toml)"
+    )
     example.add_argument("--modes", type=int, default=2, help="bending modes per section")
     example.set_defaults(func=cmd_example)
     return parser
