@@ -103,6 +103,7 @@ class ModelArrays(NamedTuple):
     strip_lift: np.ndarray  # (2, s) quadrature weight x lift slope there [1/rad]
     strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
+    joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
     joint_stiffness: float
     joint_half_width: float
     joint_offset: float
@@ -243,6 +244,10 @@ def propellant_integrals(
         modal_mass=(phi * dm) @ phi.T,
     )
 
+
+#: The dead band's half width [rad] recorded for a rigid joint, whose deflection stays 0:
+#: the joint's events and its (zero) law then never act.
+RIGID_HALF_WIDTH = 0.5
 
 #: Equal subdivisions of a section for the gust loads' quadrature (besides its lift table's
 #: stations), each with 8 Gauss points.
@@ -408,8 +413,10 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         strip_lift=strip_array(1),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
-        joint_stiffness=float(case.joint.stiffness),
-        joint_half_width=case.joint.half_width_rad,
+        joint_rigid=1.0 if case.joint.rigid else 0.0,
+        # a rigid joint: no spring, and boundaries no deflection reaches (it stays 0)
+        joint_stiffness=0.0 if case.joint.rigid else float(case.joint.stiffness),
+        joint_half_width=RIGID_HALF_WIDTH if case.joint.rigid else case.joint.half_width_rad,
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
         thrust_time=thrust_time,

@@ -312,8 +312,13 @@ class Joint(_Strict):
     (restoring) outside. ``freeplay_total_deg = 0`` is a linear spring.
     """
 
-    stiffness: _bounded(*JOINT_STIFFNESS_RANGE) = Field(
-        description="K outside the dead band [N m/rad]"
+    rigid: bool = Field(
+        default=False,
+        description="a rigid joint: the constraint theta2 = theta1 (one pitch degree of "
+        "freedom), instead of a spring",
+    )
+    stiffness: _bounded(*JOINT_STIFFNESS_RANGE) | None = Field(
+        default=None, description="K outside the dead band [N m/rad] (not for a rigid joint)"
     )
     freeplay_total_deg: NonNegativeFloat = Field(
         default=0.0, lt=90.0, description="total dead-band width [deg]"
@@ -324,6 +329,31 @@ class Joint(_Strict):
     damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
         default=0.0, description="viscous damping [N m s/rad]"
     )
+
+    @model_validator(mode="after")
+    def _spring_or_rigid(self) -> Joint:
+        if not self.rigid:
+            if self.stiffness is None:
+                raise field_error(
+                    "stiffness", "Field required: the joint's stiffness [N m/rad] (or rigid = true)"
+                )
+            return self
+        given = [
+            name
+            for name, default in (
+                ("stiffness", None),
+                ("freeplay_total_deg", 0.0),
+                ("offset_deg", 0.0),
+                ("damping", 0.0),
+            )
+            if getattr(self, name) != default
+        ]
+        if given:
+            raise field_error(
+                given[0],
+                f"a rigid joint (rigid = true) has no {', '.join(given)}: it is a constraint",
+            )
+        return self
 
     @property
     def half_width_rad(self) -> float:
@@ -736,6 +766,16 @@ class Case(_Strict):
                 },
             )
         return sections
+
+    @model_validator(mode="after")
+    def _check_rigid_joint(self) -> Case:
+        if self.joint.rigid and self.initial.joint_angle_deg != 0.0:
+            raise field_error(
+                "initial.joint_angle_deg",
+                "a rigid joint holds theta2 = theta1: the initial joint angle must be 0 "
+                f"(got {self.initial.joint_angle_deg!r})",
+            )
+        return self
 
     @model_validator(mode="after")
     def _check_modal_initial(self) -> Case:

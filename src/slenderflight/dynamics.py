@@ -449,12 +449,37 @@ def rhs_into(t, y, thrust_on, p, out, region=EXACT):
         for k in range(i + 1):
             mass[i, k] = 0.0
     _fill(t, y, thrust_on, p, mass, f, region)
+    if p.joint_rigid > 0.0:
+        _constrain_rigid_joint(mass, f)
     _cholesky_solve(mass, f)
+    if p.joint_rigid > 0.0:
+        f[3] = f[2]
     for i in range(nd):
         out[i] = y[nd + i]
         out[nd + i] = f[i]
     _new_reference(out)
     return out
+
+
+@njit(cache=True, inline="always")
+def _constrain_rigid_joint(mass, f):
+    """The rigid joint theta2 = theta1 (docs/model.md, section 4): with ``q = T q_r`` (the
+    coordinate theta2 replaced by theta1) the equations are ``T^T M T q_r'' = T^T f``; row
+    and column 3 of the lower triangle are folded into 2 and left as an identity row with a
+    zero force, so the solve gives theta1'' in row 2 (copied to theta2'' by the caller). The
+    joint's internal moment cancels in ``f[2] + f[3]``."""
+    nd = f.size
+    mass[2, 2] += 2.0 * mass[3, 2] + mass[3, 3]
+    for i in range(2):
+        mass[2, i] += mass[3, i]
+    for a in range(4, nd):
+        mass[a, 2] += mass[a, 3]
+        mass[a, 3] = 0.0
+    for i in range(3):
+        mass[3, i] = 0.0
+    mass[3, 3] = 1.0
+    f[2] += f[3]
+    f[3] = 0.0
 
 
 @njit(cache=True)

@@ -54,7 +54,9 @@ def joint_moment(delta, half_width, stiffness, region=EXACT):
 
 @njit(cache=True)
 def joint_energy(delta, half_width, stiffness):
-    """Strain energy of the spring [J]."""
+    """Strain energy of the spring [J] (0 without a spring: a rigid joint)."""
+    if stiffness == 0.0:
+        return 0.0 * delta
     m = joint_moment(delta, half_width, stiffness)
     return 0.5 * m * m / stiffness
 

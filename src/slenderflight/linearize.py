@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from slenderflight.assembly import Model
+from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
 
 COMPLEX_STEP = 1e-30
@@ -57,6 +58,7 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     """
     import scipy.linalg as sla
 
+    _refuse_rigid(model)
     k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
     arrays = model.arrays._replace(
         joint_stiffness=k_joint, joint_half_width=0.0, joint_offset=0.0, gravity=0.0, aero_on=0.0
@@ -72,6 +74,14 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     keep = slice(1, nd)  # drop the axial coordinate X
     w2, shapes = sla.eigh(0.5 * (stiff + stiff.T)[keep, keep], mass[keep, keep])
     return np.sqrt(np.clip(w2, 0.0, None)), shapes
+
+
+def _refuse_rigid(model: Model) -> None:
+    if model.case.joint.rigid:
+        raise CaseError(
+            "joint.rigid: the eigen-analysis is of the jointed vehicle (its joint spring "
+            "slack and in contact); a rigid joint has none. Give joint.stiffness instead"
+        )
 
 
 def reference_state(model: Model, speed: float) -> np.ndarray:
@@ -108,6 +118,7 @@ def linearize(
     if speed < 0.0:
         raise ValueError(f"speed must be >= 0 m/s, got {speed}")
     lay = model.layout
+    _refuse_rigid(model)
     k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
     if k_joint < 0.0:
         raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
