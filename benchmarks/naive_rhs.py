@@ -31,7 +31,7 @@ def _joint_moment(delta: float, half_width: float, stiffness: float) -> float:
 
 def naive_rhs(t, y, thrust_on, p):
     """``y_dot = (q_dot, M^-1 f)`` with NumPy operations (``p``: ``ModelArrays``)."""
-    if p.mach_on > 0.0 or p.wind_on > 0.0 or p.prop_on > 0.0 or p.thrust_time.size > 2:
+    if p.mach_on > 0.0 or p.wind_on > 0.0 or p.prop_on > 0.0 or p.thrust_table.shape[1] > 2:
         raise NotImplementedError(
             "the baseline has no Mach tables, wind, thrust curve or propellant"
         )
@@ -115,7 +115,7 @@ def naive_rhs(t, y, thrust_on, p):
         rel = sg * (p.tip_slope[0, :n0] @ eta) + p.misalignment_amplitude * math.sin(
             p.misalignment_frequency * t
         )
-        force = p.thrust_curve[0, 0]
+        force = p.thrust_table[1, 0]
         f[0] += force * math.cos(q[2] + rel)
         f[1] += force * math.sin(q[2] + rel)
         f[2] += sg * p.length[0] * force * math.sin(rel) - u_tip * force * math.cos(rel)

@@ -93,14 +93,9 @@ class ModelArrays(NamedTuple):
     wind_altitude: np.ndarray  # horizontal wind towards +X by altitude [m], [m/s]
     wind_speed: np.ndarray
     wind_on: float  # 1 when a wind is given
-    gust_start: np.ndarray  # (g,) discrete 1 - cos gusts [m]
-    gust_length: np.ndarray  # (g,) [m]
-    gust_amplitude: np.ndarray  # (g,) [m/s]
-    gust_direction: np.ndarray  # (g,) direction the air moves [rad from +X]
-    gust_altitude: np.ndarray  # (g,) 1 across altitude, 0 across downrange
+    gusts: np.ndarray  # (5, g) discrete 1 - cos gusts: rows GUST_* (start, length ...)
     gust_on: float  # 1 when gusts are given
-    strip_x: np.ndarray  # (2, s) strip stations for the gust loads [m from the joint]
-    strip_lift: np.ndarray  # (2, s) quadrature weight x lift slope there [1/rad]
+    strips: np.ndarray  # (2, 2, s) strips for the gust loads: [0] x [m], [1] weight x lift
     strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
     joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
@@ -108,22 +103,46 @@ class ModelArrays(NamedTuple):
     joint_half_width: float
     joint_offset: float
     joint_damping: float
-    thrust_time: np.ndarray  # (k,) thrust curve [s] from ignition, linear between points
-    thrust_curve: np.ndarray  # (1, k) [N]
-    thrust_impulse: np.ndarray  # (k,) impulse delivered by each point [N s]
+    thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
     total_impulse: float
     prop_on: float  # 1 with a propellant that burns off
-    prop_mass: np.ndarray  # (2,) the propellant's integrals at ignition, as mass etc.
-    prop_first_moment: np.ndarray
-    prop_second_moment: np.ndarray
-    prop_modal_inertia: np.ndarray  # (2, n_max)
-    prop_modal_moment: np.ndarray
+    prop_scalars: np.ndarray  # (3, 2) the whole grain's mass, first and second moment
+    prop_modal: np.ndarray  # (2, 2, n_max) its modal inertia [0] and modal moment [1]
     prop_modal_mass: np.ndarray  # (2, n_max, n_max)
     misalignment_amplitude: float
     misalignment_frequency: float
     atmosphere_altitude: np.ndarray
     atmosphere_density: np.ndarray
     atmosphere_scale_height: float
+
+    # the packed arrays by name, for Python code (the compiled dynamics index them)
+    @property
+    def thrust_time(self) -> np.ndarray:
+        return self.thrust_table[0]
+
+    @property
+    def thrust_force(self) -> np.ndarray:
+        return self.thrust_table[1]
+
+    @property
+    def prop_mass(self) -> np.ndarray:
+        return self.prop_scalars[0]
+
+    @property
+    def prop_first_moment(self) -> np.ndarray:
+        return self.prop_scalars[1]
+
+    @property
+    def prop_second_moment(self) -> np.ndarray:
+        return self.prop_scalars[2]
+
+    @property
+    def prop_modal_inertia(self) -> np.ndarray:
+        return self.prop_modal[0]
+
+    @property
+    def prop_modal_moment(self) -> np.ndarray:
+        return self.prop_modal[1]
 
 
 @dataclass(frozen=True)
@@ -248,6 +267,9 @@ def propellant_integrals(
 #: The dead band's half width [rad] recorded for a rigid joint, whose deflection stays 0:
 #: the joint's events and its (zero) law then never act.
 RIGID_HALF_WIDTH = 0.5
+
+#: Rows of :attr:`ModelArrays.gusts`.
+GUST_START, GUST_LENGTH, GUST_AMPLITUDE, GUST_DIRECTION, GUST_ACROSS_ALTITUDE = range(5)
 
 #: Equal subdivisions of a section for the gust loads' quadrature (besides its lift table's
 #: stations), each with 8 Gauss points.
@@ -403,14 +425,22 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         wind_altitude=np.array(case.wind.altitude if case.wind else [0.0], dtype=float),
         wind_speed=np.array(case.wind.speed if case.wind else [0.0], dtype=float),
         wind_on=1.0 if case.wind is not None else 0.0,
-        gust_start=np.array([g.start for g in gusts] or [0.0]),
-        gust_length=np.array([g.length for g in gusts] or [1.0]),
-        gust_amplitude=np.array([g.amplitude for g in gusts] or [0.0]),
-        gust_direction=np.radians([g.direction_deg for g in gusts] or [0.0]),
-        gust_altitude=np.array([1.0 if g.across == "altitude" else 0.0 for g in gusts] or [1.0]),
+        gusts=np.array(
+            [
+                [
+                    g.start,
+                    g.length,
+                    g.amplitude,
+                    np.radians(g.direction_deg),
+                    g.across == "altitude",
+                ]
+                for g in gusts
+            ]
+            or [[0.0, 1.0, 0.0, 0.0, 1.0]],
+            dtype=float,
+        ).T.copy(),
         gust_on=1.0 if gusts else 0.0,
-        strip_x=strip_array(0),
-        strip_lift=strip_array(1),
+        strips=np.stack([strip_array(0), strip_array(1)]),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
         joint_rigid=1.0 if case.joint.rigid else 0.0,
@@ -419,16 +449,18 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         joint_half_width=RIGID_HALF_WIDTH if case.joint.rigid else case.joint.half_width_rad,
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
-        thrust_time=thrust_time,
-        thrust_curve=thrust_curve[None, :],
-        thrust_impulse=running_impulse(thrust_time, thrust_curve),
+        thrust_table=np.stack(
+            [thrust_time, thrust_curve, running_impulse(thrust_time, thrust_curve)]
+        ),
         total_impulse=thrust.total_impulse,
         prop_on=1.0 if case.propellant is not None else 0.0,
-        prop_mass=np.array([g.mass for g in grain]),
-        prop_first_moment=np.array([g.first_moment for g in grain]),
-        prop_second_moment=np.array([g.second_moment for g in grain]),
-        prop_modal_inertia=grain_vec("modal_inertia"),
-        prop_modal_moment=grain_vec("modal_moment"),
+        prop_scalars=np.array(
+            [
+                [getattr(g, name) for g in grain]
+                for name in ("mass", "first_moment", "second_moment")
+            ]
+        ),
+        prop_modal=np.stack([grain_vec("modal_inertia"), grain_vec("modal_moment")]),
         prop_modal_mass=grain_mass,
         misalignment_amplitude=float(np.radians(thrust.misalignment_amplitude_deg)),
         misalignment_frequency=float(thrust.misalignment_frequency),
@@ -462,23 +494,16 @@ _SCALAR_SOURCES = {
     "lift_scale": "aerodynamics.lift_mach_scale",
     "sound_speed": "aerodynamics.speed_of_sound",
     "wind_speed": "wind.speed",
-    "gust_start": "gusts",
-    "gust_length": "gusts",
-    "gust_amplitude": "gusts",
+    "gusts": "gusts",
     "joint_stiffness": "joint.stiffness",
     "joint_half_width": "joint.freeplay_total_deg",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
-    "thrust_curve": "thrust.curve",
-    "prop_mass": "propellant",
-    "prop_first_moment": "propellant",
-    "prop_second_moment": "propellant",
-    "prop_modal_inertia": "propellant",
-    "prop_modal_moment": "propellant",
-    "prop_modal_mass": "propellant",
-    "thrust_impulse": "thrust.curve",
+    "thrust_table": "thrust.curve",
     "total_impulse": "thrust.curve",
-    "thrust_time": "thrust.curve",
+    "prop_scalars": "propellant",
+    "prop_modal": "propellant",
+    "prop_modal_mass": "propellant",
     "misalignment_amplitude": "thrust.misalignment_amplitude_deg",
     "misalignment_frequency": "thrust.misalignment_frequency",
     "atmosphere_altitude": "aerodynamics.atmosphere",

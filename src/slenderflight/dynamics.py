@@ -80,17 +80,19 @@ def _fill(t, y, thrust_on, p, mass, f, region):
     )
     qs = 0.5 * rho * p.reference_area
     # the motor at t: thrust, unburnt propellant fraction mu and its rate (section 6)
-    force, mu, mu_dot = burn_state(
-        t, p.thrust_time, p.thrust_curve, p.thrust_impulse, p.total_impulse
-    )
-    mu = mu * p.prop_on
+    force = 0.0
+    mu = 0.0
+    mu_dot = 0.0
+    if thrust_on > 0.0 or p.prop_on > 0.0:
+        force, mu, mu_dot = burn_state(t, p.thrust_table, p.total_impulse)
+        mu = mu * p.prop_on
     speed = 0.0 * vx  # the speed through the air, for the drag and the Mach number
     mach = 0.0 * vx
     if p.drag_on > 0.0 or p.mach_on > 0.0:
         speed = np.sqrt(vx * vx + vy * vy)
         if p.mach_on > 0.0:
             mach = speed / density_at(q[1].real, p.sound_altitude, p.sound_speed, np.inf)
-    m_total = p.mass[0] + p.mass[1] + mu * (p.prop_mass[0] + p.prop_mass[1])
+    m_total = p.mass[0] + p.mass[1] + mu * (p.prop_scalars[0, 0] + p.prop_scalars[0, 1])
     mass[0, 0] = m_total
     mass[1, 1] = m_total
     f[1] -= g * m_total
@@ -103,7 +105,7 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         thd = qd[k]
         c = np.cos(th)
         s = np.sin(th)
-        gm = p.first_moment[j] + mu * p.prop_first_moment[j]
+        gm = p.first_moment[j] + mu * p.prop_scalars[1, j]
         # modal sums
         ie = 0.0  # int u dm
         ied = 0.0  # int u_dot dm
@@ -116,7 +118,7 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         for i in range(n):
             ei = q[off + i]
             edi = qd[off + i]
-            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal[0, j, i]
             ie += mi * ei
             ied += mi * edi
             r_eta += p.lift_slope[j, i] * ei
@@ -132,10 +134,10 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         mass[k, 1] = mass[1, k]
         for i in range(n):
             a = off + i
-            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal[0, j, i]
             mass[0, a] = -s * mi
             mass[1, a] = c * mi
-            mass[k, a] = sg * (p.modal_moment[j, i] + mu * p.prop_modal_moment[j, i])
+            mass[k, a] = sg * (p.modal_moment[j, i] + mu * p.prop_modal[1, j, i])
             mass[a, 0] = mass[0, a]
             mass[a, 1] = mass[1, a]
             mass[a, k] = mass[k, a]
@@ -181,14 +183,14 @@ def _fill(t, y, thrust_on, p, mass, f, region):
                 t_etad += p.lift_phi_phi[j, i, m] * qd[off + m]
                 k_eta += p.modal_stiff[j, i, m] * q[off + m] + p.modal_damp[j, i, m] * qd[off + m]
             e_m_e += q[a] * m_eta
-            mi = p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]
+            mi = p.modal_inertia[j, i] + mu * p.prop_modal[0, j, i]
             f[a] += thd * thd * m_eta - k_eta - g * c * mi
             f[a] += qs_j * (
                 uu * sg * u_eta
                 - u_ax * (v_n * p.lift_phi[j, i] + sg * thd * p.lift_x_phi[j, i] + t_etad)
             )
         # I_o + eta' M eta, summed in the modal loop
-        mass[k, k] = p.second_moment[j] + mu * p.prop_second_moment[j] + e_m_e
+        mass[k, k] = p.second_moment[j] + mu * p.prop_scalars[2, j] + e_m_e
         off += n
     # zero-lift drag at the joint, against the joint velocity; CD by Mach from its table
     if p.drag_on > 0.0:
@@ -241,23 +243,23 @@ def _gust_loads(q, p, j, off, scale, f):
     normal = 0.0 * scale
     moment = 0.0 * scale
     n = p.n_modes[j]
-    for g in range(p.gust_start.size):
-        z0 = y0 if p.gust_altitude[g] > 0.0 else x0
-        dz = sg * (s if p.gust_altitude[g] > 0.0 else c)
+    for g in range(p.gusts.shape[1]):
+        z0 = y0 if p.gusts[4, g] > 0.0 else x0
+        dz = sg * (s if p.gusts[4, g] > 0.0 else c)
         lo = min(z0, z0 + dz * length)
         hi = max(z0, z0 + dz * length)
-        start = p.gust_start[g]
-        span = p.gust_length[g]
+        start = p.gusts[0, g]
+        span = p.gusts[1, g]
         if hi < start or lo > start + span:
             continue
         # the air speed normal to the section: W . n_j = W sin(direction - theta_j)
-        w_n = 0.5 * p.gust_amplitude[g] * np.sin(p.gust_direction[g] - q[2 + j])
-        for i_s in range(p.strip_x.shape[1]):
-            x = p.strip_x[j, i_s]
+        w_n = 0.5 * p.gusts[2, g] * np.sin(p.gusts[3, g] - q[2 + j])
+        for i_s in range(p.strips.shape[2]):
+            x = p.strips[0, j, i_s]
             r = (z0 + dz * x - start) / span
             if r <= 0.0 or r >= 1.0:
                 continue
-            load = p.strip_lift[j, i_s] * w_n * (1.0 - np.cos(2.0 * np.pi * r))
+            load = p.strips[1, j, i_s] * w_n * (1.0 - np.cos(2.0 * np.pi * r))
             normal += scale * load
             moment += scale * x * load
             for i in range(n):
@@ -283,7 +285,7 @@ def _burn_terms(y, p, f, rate):
     qd = y[nd:]
     vx = qd[0]
     vy = qd[1]
-    m_p = p.prop_mass[0] + p.prop_mass[1]
+    m_p = p.prop_scalars[0, 0] + p.prop_scalars[0, 1]
     f[0] += rate * m_p * vx
     f[1] += rate * m_p * vy
     off = 4
@@ -299,21 +301,21 @@ def _burn_terms(y, p, f, rate):
         e_m_e = 0.0
         a_eta = 0.0
         for i in range(n):
-            ie += p.prop_modal_inertia[j, i] * q[off + i]
-            ied += p.prop_modal_inertia[j, i] * qd[off + i]
-            a_eta += p.prop_modal_moment[j, i] * qd[off + i]
+            ie += p.prop_modal[0, j, i] * q[off + i]
+            ied += p.prop_modal[0, j, i] * qd[off + i]
+            a_eta += p.prop_modal[1, j, i] * qd[off + i]
             for m in range(n):
                 e_m_e += q[off + i] * p.prop_modal_mass[j, i, m] * q[off + m]
         # column theta_j of M_R: s G n - (I.eta) e
-        ax = -sg * p.prop_first_moment[j] * s - ie * c
-        ay = sg * p.prop_first_moment[j] * c - ie * s
+        ax = -sg * p.prop_scalars[1, j] * s - ie * c
+        ay = sg * p.prop_scalars[1, j] * c - ie * s
         v_n = -vx * s + vy * c
         f[0] += rate * (thd * ax - s * ied)
         f[1] += rate * (thd * ay + c * ied)
-        f[k] += rate * (ax * vx + ay * vy + thd * (p.prop_second_moment[j] + e_m_e) + sg * a_eta)
+        f[k] += rate * (ax * vx + ay * vy + thd * (p.prop_scalars[2, j] + e_m_e) + sg * a_eta)
         for i in range(n):
             a = off + i
-            row = p.prop_modal_inertia[j, i] * v_n + sg * p.prop_modal_moment[j, i] * thd
+            row = p.prop_modal[0, j, i] * v_n + sg * p.prop_modal[1, j, i] * thd
             for m in range(n):
                 row += p.prop_modal_mass[j, i, m] * qd[off + m]
             f[a] += rate * row
@@ -498,21 +500,20 @@ def mechanical_energy(y, p, t=0.0):
     qd = y[nd:]
     energy = 0.5 * qd @ (mass @ qd)
     g = p.gravity
-    mu = (
-        p.prop_on
-        * burn_state(t, p.thrust_time, p.thrust_curve, p.thrust_impulse, p.total_impulse)[1]
+    mu = p.prop_on * burn_state(t, p.thrust_table, p.total_impulse)[1]
+    energy += (
+        g * (p.mass[0] + p.mass[1] + mu * (p.prop_scalars[0, 0] + p.prop_scalars[0, 1])) * y[1]
     )
-    energy += g * (p.mass[0] + p.mass[1] + mu * (p.prop_mass[0] + p.prop_mass[1])) * y[1]
     off = 4
     for j in range(2):
         n = p.n_modes[j]
         th = y[2 + j]
         ie = 0.0
         for i in range(n):
-            ie += (p.modal_inertia[j, i] + mu * p.prop_modal_inertia[j, i]) * y[off + i]
+            ie += (p.modal_inertia[j, i] + mu * p.prop_modal[0, j, i]) * y[off + i]
             for m in range(n):
                 energy += 0.5 * y[off + i] * p.modal_stiff[j, i, m] * y[off + m]
-        gm = p.first_moment[j] + mu * p.prop_first_moment[j]
+        gm = p.first_moment[j] + mu * p.prop_scalars[1, j]
         energy += g * (p.side[j] * gm * np.sin(th) + ie * np.cos(th))
         off += n
     delta = y[3] - y[2] - p.joint_offset

@@ -147,26 +147,26 @@ def running_impulse(time: np.ndarray, force: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def burn_state(t, time, force, impulse, total_impulse):
-    """``(F(t), mu(t), dmu/dt)`` for the curve ``time, force`` (row 0 of ``force``) with its
-    running impulse, at ``t`` (real): the thrust (the end values held beyond the curve, so
-    the last point's thrust at burn-out itself; the flight switches the thrust off there),
-    the unburnt fraction ``1 - I(t)/I_total`` (0 from burn-out on) and ``-F(t)/I_total``."""
-    n = time.size
-    if n == 1 or t >= time[n - 1]:
-        f = force[0, n - 1]
+def burn_state(t, table, total_impulse):
+    """``(F(t), mu(t), dmu/dt)`` for the curve ``table`` (rows: time, force, running impulse
+    at the points) at ``t`` (real): the thrust (the end values held beyond the curve, so the
+    last point's thrust at burn-out itself; the flight switches the thrust off there), the
+    unburnt fraction ``1 - I(t)/I_total`` (0 from burn-out on) and ``-F(t)/I_total``."""
+    n = table.shape[1]
+    if n == 1 or t >= table[0, n - 1]:
+        f = table[1, n - 1]
         burnt = total_impulse
-    elif t <= time[0]:
-        f = force[0, 0]
+    elif t <= table[0, 0]:
+        f = table[1, 0]
         burnt = 0.0
     else:
         j = 0
-        while time[j + 1] <= t:
+        while table[0, j + 1] <= t:
             j += 1
-        tau = t - time[j]
-        slope = (force[0, j + 1] - force[0, j]) / (time[j + 1] - time[j])
-        f = force[0, j] + slope * tau
-        burnt = impulse[j] + tau * (force[0, j] + 0.5 * slope * tau)
+        tau = t - table[0, j]
+        slope = (table[1, j + 1] - table[1, j]) / (table[0, j + 1] - table[0, j])
+        f = table[1, j] + slope * tau
+        burnt = table[2, j] + tau * (table[1, j] + 0.5 * slope * tau)
     if total_impulse > 0.0:
         return f, 1.0 - burnt / total_impulse, -f / total_impulse
     return f, 1.0, 0.0
