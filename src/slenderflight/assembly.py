@@ -109,6 +109,8 @@ class ModelArrays(NamedTuple):
     prop_scalars: np.ndarray  # (3, 2) the whole grain's mass, first and second moment
     prop_modal: np.ndarray  # (2, 2, n_max) its modal inertia [0] and modal moment [1]
     prop_modal_mass: np.ndarray  # (2, n_max, n_max)
+    gas_flow: np.ndarray  # (4, n_max) the burnt gas's flow to the nozzle: A, B, C; W0 at [3, 0]
+    gas_flow_d: np.ndarray  # (n_max, n_max) its D_ik
     misalignment_amplitude: float
     misalignment_frequency: float
     atmosphere_altitude: np.ndarray
@@ -161,15 +163,16 @@ class Model:
 
 
 def quadrature_grid(
-    section: Section, span: tuple[float, float] | None = None
+    section: Section, span: tuple[float, float] | None = None, extra: tuple[float, ...] = ()
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Composite 8-point Gauss-Legendre nodes and weights on [0, length] (or on ``span``).
+    """Composite 8-point Gauss-Legendre nodes and weights on [0, length] (or on ``span``;
+    ``extra`` stations break the intervals too).
 
     Intervals break at every table station so that the piecewise-linear tables are smooth
     inside each interval, and at 48 equal subdivisions (plus the finite-element nodes).
     """
     lo, hi = (0.0, section.length) if span is None else span
-    breaks = [np.linspace(0.0, section.length, 49), np.array([lo, hi])]
+    breaks = [np.linspace(0.0, section.length, 49), np.array([lo, hi, *extra])]
     breaks.append(np.linspace(0.0, section.length, section.n_elements + 1))
     for dist in (section.mass_per_length, section.bending_stiffness, section.lift_slope):
         if hasattr(dist, "x"):
@@ -295,6 +298,32 @@ def gust_strips(
     return x, w * section.lift_slope.evaluate(x), phi
 
 
+def gas_flow_integrals(
+    section: Section, modes: SectionModes, propellant: Propellant | None, n_max: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The integrals of the burnt gas's flow from the grain to the nozzle at the tail, for
+    its momentum relative to the vehicle (docs/model.md, section 6.1): with ``w(x)`` the
+    share of the mass flow that passes station ``x`` (0 before the grain, rising linearly
+    over it, 1 from its end to the tail), rows ``[A_i, B_i, C_i]`` =
+    ``int w phi_i, int w phi_i', int w x phi_i'`` and ``[3, 0]`` = ``W0 = int w dx``; and
+    ``D_ik = int w phi_i' phi_k``. Zeros without a propellant."""
+    rows, d = np.zeros((4, n_max)), np.zeros((n_max, n_max))
+    if propellant is None:
+        return rows, d
+    a, b = propellant.x_start, propellant.x_end
+    x, wq = quadrature_grid(section, (a, section.length), extra=(b,))
+    share = np.clip((x - a) / (b - a), 0.0, 1.0) * wq
+    n = modes.n_modes
+    rows[3, 0] = share.sum()
+    if n:
+        phi, dphi = modes.shape(x), modes.slope(x)
+        rows[0, :n] = phi @ share
+        rows[1, :n] = dphi @ share
+        rows[2, :n] = dphi @ (x * share)
+        d[:n, :n] = (dphi * share) @ phi.T
+    return rows, d
+
+
 def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
     """Assemble the numeric model of ``case``: modes, integrals, joint, loads, atmosphere.
 
@@ -376,6 +405,7 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
             out[j, : v.size] = v
         return out
 
+    flow_rows, flow_d = gas_flow_integrals(case.sections[0], modes[0], case.propellant, n_max)
     grain_mass = np.zeros((2, n_max, n_max))
     for j, item in enumerate(grain):
         grain_mass[j, : item.modal_mass.shape[0], : item.modal_mass.shape[1]] = item.modal_mass
@@ -462,6 +492,8 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         ),
         prop_modal=np.stack([grain_vec("modal_inertia"), grain_vec("modal_moment")]),
         prop_modal_mass=grain_mass,
+        gas_flow=flow_rows,
+        gas_flow_d=flow_d,
         misalignment_amplitude=float(np.radians(thrust.misalignment_amplitude_deg)),
         misalignment_frequency=float(thrust.misalignment_frequency),
         atmosphere_altitude=altitude,
@@ -504,6 +536,8 @@ _SCALAR_SOURCES = {
     "prop_scalars": "propellant",
     "prop_modal": "propellant",
     "prop_modal_mass": "propellant",
+    "gas_flow": "propellant",
+    "gas_flow_d": "propellant",
     "misalignment_amplitude": "thrust.misalignment_amplitude_deg",
     "misalignment_frequency": "thrust.misalignment_frequency",
     "atmosphere_altitude": "aerodynamics.atmosphere",

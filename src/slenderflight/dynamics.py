@@ -343,6 +343,35 @@ def _burn_terms(y, p, f, rate):
     f_n = -fx * s + fy * c
     for i in range(n0):
         f[4 + i] += p.tip_phi[0, i] * f_n
+    # the gas on its way from the grain to the nozzle: the Lagrangian's term linear in the
+    # rates, m_dot int w t . r_dot dx (t the deflected axis towards the tail), moved to the
+    # right as d/dt dT/dq_dot - dT/dq at fixed m_dot (section 6.1)
+    mdot = rate * m_p
+    w0 = p.gas_flow[3, 0]
+    thd = qd[2]
+    e_v = vx * c + vy * s
+    n_v = -vx * s + vy * c
+    eta_b = 0.0
+    etad_b = 0.0
+    etad_ca = 0.0
+    for i in range(n0):
+        eta_b += q[4 + i] * p.gas_flow[1, i]
+        etad_b += qd[4 + i] * p.gas_flow[1, i]
+        etad_ca += qd[4 + i] * (p.gas_flow[2, i] - p.gas_flow[0, i])
+    # R: -(s W0 thd n + etad.B n - eta.B thd e)
+    along_n = sg * w0 * thd + etad_b
+    f[0] -= mdot * (-along_n * s - eta_b * thd * c)
+    f[1] -= mdot * (along_n * c - eta_b * thd * s)
+    # theta1: -s etad.(C - A) + s W0 (n.V) - eta.B (e.V)
+    f[2] += mdot * (-sg * etad_ca + sg * w0 * n_v - eta_b * e_v)
+    # modes: s thd (C_i - A_i) + (n.V) B_i + ((D - D^T) eta_dot)_i
+    for i in range(n0):
+        gyro = 0.0
+        for k in range(n0):
+            gyro += (p.gas_flow_d[i, k] - p.gas_flow_d[k, i]) * qd[4 + k]
+        f[4 + i] += mdot * (
+            sg * thd * (p.gas_flow[2, i] - p.gas_flow[0, i]) + n_v * p.gas_flow[1, i] + gyro
+        )
 
 
 @njit(cache=True)

@@ -213,6 +213,53 @@ def test_vertical_burn_with_gravity(tmp_path):
     assert abs(traj.y[-1, 0]) < 1e-9 * height
 
 
+def test_a_burning_vehicle_is_galilean_invariant():
+    """In vacuum without gravity, a burning elastic vehicle given an extra uniform velocity
+    flies the same attitude, joint and deflections, carried along: the variable-mass terms
+    depend on velocities relative to the vehicle only (without the gas's flow to the
+    nozzle, a sideways drift pitched the vehicle: ``m_dot (x_nozzle - x_grain) V_n``).
+    Observed 2e-10 of each coordinate's scale at rtol 1e-11 (9e-9 at 1e-9, 7e-11 at
+    1e-13: the integration's); bound 1e-8."""
+
+    def flight(vx, vy):
+        d = case_dict(
+            2,
+            gravity=0.0,
+            aerodynamics={"enabled": False},
+            thrust={
+                "force": 5000.0,
+                "burn_time": 0.5,
+                "misalignment_amplitude_deg": 0.5,
+                "misalignment_frequency": 30.0,
+            },
+            initial={
+                "speed": math.hypot(vx, vy),
+                "launch_angle_deg": math.degrees(math.atan2(vy, vx)),
+                "pitch_deg": 20.0,
+                "pitch_rate": 0.5,
+                "altitude": 1000.0,
+            },
+            joint={"stiffness": 6.0e4, "freeplay_total_deg": 0.0},
+            propellant={"mass": 25.0, **GRAIN},
+            solver={"max_time": 0.6},
+        )
+        return sf.simulate(
+            sf.assemble(sf.case_from_dict(d)), rtol=1e-11, atol=1e-12, sample_rate=200.0
+        )
+
+    v0 = np.array([80.0 * math.cos(0.35), 80.0 * math.sin(0.35)])
+    boost = np.array([30.0, -60.0])
+    a, b = flight(*v0), flight(*(v0 + boost))
+    nd = a.model.layout.n_dof
+    assert np.array_equal(a.t, b.t)
+    inner = [*range(2, nd), *range(nd + 2, 2 * nd)]
+    scale = np.abs(a.y[:, inner]).max(axis=0)
+    err = np.abs(a.y[:, inner] - b.y[:, inner]).max(axis=0) / scale
+    assert np.all(err < 1e-8), err
+    carried = b.y[:, :2] - a.y[:, :2] - np.outer(a.t, boost)
+    assert np.abs(carried).max() < 1e-8 * np.abs(a.y[:, :2]).max()
+
+
 def _tail(y, p, nd):
     """Tail position, velocity and exhaust direction of the aft section (dynamics.py)."""
     q, qd = y[:nd], y[nd:]
@@ -227,6 +274,21 @@ def _tail(y, p, nd):
     return r, v, q[2] + sg * slope
 
 
+def gas_momentum(y, p, nd, mdot):
+    """The generalised momentum of the gas flowing from the grain to the nozzle,
+    ``d/dq_dot (m_dot int w t . r_dot dx)`` (docs/model.md, section 6.1)."""
+    q = y[:nd]
+    n0 = int(p.n_modes[0])
+    sg, c, s = p.side[0], math.cos(q[2]), math.sin(q[2])
+    a, b, cc = (p.gas_flow[k, :n0] for k in range(3))
+    eta = q[4 : 4 + n0]
+    out = np.zeros(nd)
+    out[:2] = mdot * (sg * p.gas_flow[3, 0] * np.array([c, s]) + (eta @ b) * np.array([-s, c]))
+    out[2] = mdot * sg * (eta @ (cc - a))
+    out[4 : 4 + n0] = mdot * (eta @ p.gas_flow_d[:n0, :n0])
+    return out
+
+
 def test_momentum_of_vehicle_and_exhaust_is_conserved():
     """In vacuum without gravity the momentum and angular momentum of vehicle plus exhaust
     are constant, whatever the motion: here an elastic vehicle (2 modes per section),
@@ -234,8 +296,8 @@ def test_momentum_of_vehicle_and_exhaust_is_conserved():
     25 kg off. The vehicle's are ``M(q, t) q_dot`` (the ``X, Y`` rows; ``R x P`` plus the two
     pitch rows about the origin); the exhaust leaves the tail at ``w = v_e - c t_e`` at the
     rate ``m_dot = m_p F / I``, so it carries ``int m_dot w dt`` and ``int r_e x m_dot w dt``
-    (Simpson on 20 kHz samples). Observed drift 2.9e-14, 1.5e-13 and 1.0e-12 of each
-    quantity's scale at rtol 1e-11, while the exhaust carries 0.9 %, 9 % and 49 % of it;
+    (Simpson on 20 kHz samples). Observed drift 3.3e-13, 1.0e-12 and 7.6e-12 of each
+    quantity's scale at rtol 1e-11, while the exhaust carries 0.2 %, 11 % and 49 % of it;
     bound 1e-8."""
     d = case_dict(
         2,
@@ -267,7 +329,7 @@ def test_momentum_of_vehicle_and_exhaust_is_conserved():
     for i, (t, y) in enumerate(zip(traj.t, traj.y, strict=True)):
         mass, _ = mass_matrix_and_forces(t, y, 1.0, p)
         lower = np.tril(mass)
-        mom = (lower + np.tril(mass, -1).T) @ y[nd:]
+        mom = (lower + np.tril(mass, -1).T) @ y[nd:] + gas_momentum(y, p, nd, mdot)
         moment[i] = mom[0], mom[1], y[0] * mom[1] - y[1] * mom[0] + mom[2] + mom[3]
         r, v, th3 = _tail(y, p, nd)
         th3 += p.misalignment_amplitude * math.sin(p.misalignment_frequency * t)
@@ -280,7 +342,7 @@ def test_momentum_of_vehicle_and_exhaust_is_conserved():
     scale = np.abs(moment).max(axis=0) + np.abs(carried).max(axis=0)
     drift = np.abs(total - total[0]).max(axis=0) / scale
     assert np.all(drift < 1e-8), drift
-    assert np.all(np.abs(carried[-1]) > 1e-3 * scale)  # the exhaust's share is not small
+    assert np.all(np.abs(carried[-1]) > 5e-4 * scale)  # the exhaust's share is not small
 
 
 @pytest.mark.parametrize("fraction", [1.0, 0.5, 0.1])
