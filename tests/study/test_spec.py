@@ -153,9 +153,19 @@ def test_every_packaged_example_study_loads():
 
     folder = resources.files("slenderflight.study") / "examples"
     names = sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
-    assert names == ["table7_ladder.toml", "table7_map.toml", "table7_refined.toml"]
+    assert names == [
+        "hpr_dispersion.toml",
+        "table7_ladder.toml",
+        "table7_map.toml",
+        "table7_refined.toml",
+    ]
     plans = {name: Plan.of(load_study(str(folder / name)).spec) for name in names}
     assert plans["table7_refined.toml"].shape == (1, 1, 161, 161)
     ladder = load_study(str(folder / "table7_ladder.toml"))
     assert ladder.spec.ladder.screen_modes == 0
     assert [s.n_modes for s in ladder.base.sections] == [2, 2]
+    # the dispersion of the packaged rocket: its base case and motor file found by relative
+    # paths from the installed package, 200 Monte Carlo samples over four fields
+    hpr = load_study(str(folder / "hpr_dispersion.toml"))
+    assert hpr.base.thrust.motor == "9977-M2245-IM-P" and hpr.base.gusts
+    assert len(plans["hpr_dispersion.toml"]) == 200 and len(hpr.spec.draws) == 4
