@@ -31,6 +31,7 @@ field              definition                                  paper symbol
 
 from __future__ import annotations
 
+import math
 from collections.abc import MutableMapping
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -103,6 +104,7 @@ class ModelArrays(NamedTuple):
     joint_half_width: float
     joint_offset: float
     joint_damping: float
+    joint_contact_damping: float  # the dashpot acting on a stop only [N m s/rad]
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
     total_impulse: float
     prop_on: float  # 1 with a propellant that burns off
@@ -479,6 +481,7 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         joint_half_width=RIGID_HALF_WIDTH if case.joint.rigid else case.joint.half_width_rad,
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
+        joint_contact_damping=0.0,  # set below, from the restitution if given
         thrust_table=np.stack(
             [thrust_time, thrust_curve, running_impulse(thrust_time, thrust_curve)]
         ),
@@ -500,8 +503,40 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         atmosphere_density=density,
         atmosphere_scale_height=scale_height,
     )
+    joint = case.joint
+    if joint.restitution is not None:
+        damping = restitution_damping(joint.restitution, joint.stiffness, joint_inertia(arrays))
+        arrays = arrays._replace(joint_contact_damping=damping)
+    else:
+        arrays = arrays._replace(joint_contact_damping=float(joint.contact_damping))
     check_finite(case, arrays)
     return Model(case=case, modes=modes, layout=layout, arrays=arrays)
+
+
+def joint_inertia(arrays: ModelArrays) -> float:
+    """The vehicle's inertia about its joint's deflection at rest, ``1 / (u' M^-1 u)`` with
+    ``u`` the deflection's direction ``theta2 - theta1`` and ``M`` the mass matrix at ``q = 0``
+    (every other coordinate free: the effective inertia of an impact of the two sections)
+    [kg m^2]."""
+    from slenderflight.dynamics import mass_matrix_and_forces
+
+    nd = 4 + int(arrays.n_modes[0]) + int(arrays.n_modes[1])
+    mass, _ = mass_matrix_and_forces(0.0, np.zeros(2 * nd), 0.0, arrays)
+    mass = np.tril(mass) + np.tril(mass, -1).T
+    u = np.zeros(nd)
+    u[2], u[3] = -1.0, 1.0
+    return float(1.0 / (u @ np.linalg.solve(mass, u)))
+
+
+def restitution_damping(e: float, stiffness: float, inertia: float) -> float:
+    """The contact dashpot that gives one contact of a spring ``stiffness`` on ``inertia`` the
+    coefficient of restitution ``e`` (a linear spring-dashpot, its contact ending where it
+    began): ``e = exp(-zeta pi / sqrt(1 - zeta^2))``, ``c = 2 zeta sqrt(K I)``."""
+    if e >= 1.0:
+        return 0.0
+    log_e = math.log(e)
+    zeta = -log_e / math.sqrt(math.pi**2 + log_e**2)
+    return 2.0 * zeta * math.sqrt(stiffness * inertia)
 
 
 #: The case fields that feed each array of :class:`ModelArrays` (per section: under
@@ -531,6 +566,7 @@ _SCALAR_SOURCES = {
     "joint_half_width": "joint.freeplay_total_deg",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
+    "joint_contact_damping": "joint.contact_damping",
     "thrust_table": "thrust.curve",
     "total_impulse": "thrust.curve",
     "prop_scalars": "propellant",

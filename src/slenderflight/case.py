@@ -329,9 +329,24 @@ class Joint(_Strict):
     damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
         default=0.0, description="viscous damping [N m s/rad]"
     )
+    contact_damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
+        default=0.0,
+        description="a dashpot acting only while the joint is on a stop [N m s/rad]",
+    )
+    restitution: _bounded(0.0, 1.0) | None = Field(
+        default=None,
+        description="coefficient of restitution of a contact (0 < e <= 1): sets the "
+        "contact dashpot from the vehicle's inertia about the joint",
+    )
 
     @model_validator(mode="after")
     def _spring_or_rigid(self) -> Joint:
+        if self.restitution is not None and self.contact_damping > 0.0:
+            raise field_error(
+                "restitution", "give contact_damping or restitution (which sets it), not both"
+            )
+        if self.restitution is not None and self.restitution <= 0.0:
+            raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
         if not self.rigid:
             if self.stiffness is None:
                 raise field_error(
@@ -345,6 +360,8 @@ class Joint(_Strict):
                 ("freeplay_total_deg", 0.0),
                 ("offset_deg", 0.0),
                 ("damping", 0.0),
+                ("contact_damping", 0.0),
+                ("restitution", None),
             )
             if getattr(self, name) != default
         ]

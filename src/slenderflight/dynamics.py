@@ -20,7 +20,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at, table_at, wind_at
-from slenderflight.joint import EXACT, joint_energy, joint_moment
+from slenderflight.joint import EXACT, contact_moment, joint_energy, joint_moment
 from slenderflight.propulsion import burn_state
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -201,8 +201,10 @@ def _fill(t, y, thrust_on, p, mass, f, region):
         f[1] -= qs * cd * speed * vy
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
+    rate = qd[3] - qd[2]
     m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness, region)
-    m_joint += p.joint_damping * (qd[3] - qd[2])
+    m_joint += p.joint_damping * rate
+    m_joint += contact_moment(delta, rate, p.joint_half_width, p.joint_contact_damping, region)
     f[2] += m_joint
     f[3] -= m_joint
     # follower thrust at the tail of the aft section (Eq. T)
@@ -467,7 +469,7 @@ def rhs_into(t, y, thrust_on, p, out, region=EXACT):
     of the model and the state, half or more of the whole call at up to 3 modes. So nothing
     here may allocate; ``M`` and ``f`` live in this function's stack frame, and the one
     reference a caller owns in the returned ``out`` is counted by hand. Functions it calls
-    are compiled the same way (only :func:`~slenderflight.joint.joint_moment`, scalars).
+    are compiled the same way (only the joint law's scalar functions).
     """
     nd = 4 + p.n_modes[0] + p.n_modes[1]
     if nd > MAX_DOF:

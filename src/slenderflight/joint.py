@@ -53,6 +53,27 @@ def joint_moment(delta, half_width, stiffness, region=EXACT):
 
 
 @njit(cache=True)
+def contact_moment(delta, rate, half_width, damping, region=EXACT):
+    """The contact dashpot's moment ``damping * rate`` [N m] while the joint is on a stop
+    (``region`` LOWER or UPPER, or with EXACT ``|delta| > half_width``), 0 in the dead
+    band; a linear spring (``half_width == 0``) is always in contact. Like the spring's,
+    it acts ``+M`` on the aft section and ``-M`` on the forward one. It jumps at a contact's
+    start and end, where the flight restarts (the switching events), so every step sees a
+    smooth law."""
+    if damping == 0.0:
+        return 0.0 * rate
+    if half_width == 0.0:
+        return damping * rate
+    if region == EXACT:
+        if delta.real > half_width or delta.real < -half_width:
+            return damping * rate
+        return 0.0 * rate
+    if region == SLACK:
+        return 0.0 * rate
+    return damping * rate
+
+
+@njit(cache=True)
 def joint_energy(delta, half_width, stiffness):
     """Strain energy of the spring [J] (0 without a spring: a rigid joint)."""
     if stiffness == 0.0:

@@ -119,7 +119,10 @@ class Trajectory:
             "joint_angle": y[:, 3] - y[:, 2],
             "joint_rate": y[:, nd + 3] - y[:, nd + 2],
             "joint_moment": _joint_moments(delta, p.joint_half_width, p.joint_stiffness)
-            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2]),
+            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2])
+            + p.joint_contact_damping
+            * (y[:, nd + 3] - y[:, nd + 2])
+            * ((np.asarray(self.region) != 0) | (p.joint_half_width == 0.0)),
             "speed": np.hypot(y[:, nd], y[:, nd + 1]),
             "altitude": y[:, 1],
             "flight_path_angle": np.arctan2(y[:, nd + 1], y[:, nd]),

@@ -158,6 +158,7 @@ def test_every_packaged_example_study_loads():
         "table7_ladder.toml",
         "table7_map.toml",
         "table7_refined.toml",
+        "table7_restitution.toml",
     ]
     plans = {name: Plan.of(load_study(str(folder / name)).spec) for name in names}
     assert plans["table7_refined.toml"].shape == (1, 1, 161, 161)

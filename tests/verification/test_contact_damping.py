@@ -1,0 +1,127 @@
+"""Contact damping: a dashpot on the joint's stops only, or set from a coefficient of
+restitution (docs/model.md, section 4).
+
+References: a single impact of a linear spring-dashpot, whose restitution is
+``exp(-zeta pi / sqrt(1 - zeta^2))`` (e.g. Stronge, *Impact Mechanics*, 2000, section
+7.4), and the energy balance: what the joint loses is the work of its dashpot computed
+along the solution.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+import slenderflight as sf
+from slenderflight.assembly import joint_inertia, restitution_damping
+from slenderflight.dynamics import mechanical_energy
+from slenderflight.simulation import initial_state
+
+from conftest import case_dict
+
+pytestmark = pytest.mark.numerics
+
+
+def _free_vehicle(n_modes, joint, speed=100.0):
+    d = case_dict(
+        n_modes,
+        gravity=0.0,
+        aerodynamics={"enabled": False},
+        initial={"speed": speed, "launch_angle_deg": 30.0, "altitude": 1000.0},
+    )
+    d["thrust"] = {"force": 0.0}
+    d["joint"] = {"stiffness": 6.0e5, "freeplay_total_deg": 0.2, **joint}
+    return sf.assemble(sf.case_from_dict(d))
+
+
+def _kicked(model, rate, max_time, sample_rate=20000.0):
+    """The vehicle with the sections turning apart at ``rate`` [rad/s] from the dead
+    band's middle."""
+    y0 = initial_state(model)
+    nd = model.layout.n_dof
+    y0[nd + 2], y0[nd + 3] = -0.5 * rate, 0.5 * rate
+    return sf.simulate(
+        model, y0=y0, max_time=max_time, rtol=1e-11, atol=1e-12, sample_rate=sample_rate
+    )
+
+
+def _contacts(traj):
+    """(start, end) sample indices of each contact (the region's runs away from 0)."""
+    region = np.asarray(traj.region)
+    edges = np.flatnonzero(np.diff((region != 0).astype(int)))
+    starts = [i + 1 for i in edges if region[i + 1] != 0]
+    ends = [i + 1 for i in edges if region[i + 1] == 0]
+    return list(zip(starts, ends, strict=False))
+
+
+@pytest.mark.parametrize("e", [0.9, 0.7, 0.5])
+def test_a_single_impact_returns_e_times_the_approach_rate(e):
+    """Rigid sections in vacuum: the joint leaves its stop at ``-e`` times the rate it
+    arrived with. Observed |error| 2.2e-7, 5.4e-7, 7.1e-7 at e = 0.9, 0.7, 0.5 (the
+    two-body kinematics at 0.1 deg, the inertia taken at rest); bound 1e-5."""
+    model = _free_vehicle(0, {"restitution": e})
+    traj = _kicked(model, 0.5, 0.02)
+    nd = model.layout.n_dof
+    rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]
+    start, end = _contacts(traj)[0]
+    assert traj.region[start] == 1
+    ratio = -rate[end] / rate[start]
+    assert ratio == pytest.approx(e, abs=1e-5)
+    # the dashpot is the one a restitution e gives on the vehicle's joint inertia
+    inertia = joint_inertia(model.arrays)
+    assert model.arrays.joint_contact_damping == pytest.approx(
+        restitution_damping(e, 6.0e5, inertia), rel=1e-15
+    )
+
+
+def test_elastic_stops_return_the_approach_rate():
+    """Restitution 1 (no dashpot) is today's elastic stop, bit for bit, and returns the
+    approach rate."""
+    a = _kicked(_free_vehicle(0, {"restitution": 1.0}), 0.5, 0.02)
+    b = _kicked(_free_vehicle(0, {}), 0.5, 0.02)
+    assert np.array_equal(a.y, b.y)
+    nd = a.model.layout.n_dof
+    rate = a.y[:, nd + 3] - a.y[:, nd + 2]
+    start, end = _contacts(a)[0]
+    assert -rate[end] / rate[start] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_energy_lost_is_the_dashpots_work():
+    """An elastic vehicle (2 modes) in vacuum, at rest but for its sections turning apart,
+    its joint rattling between the stops with a contact dashpot: the mechanical energy falls
+    by the dashpot's work ``int c delta_dot^2 dt`` over the contacts (Simpson on 100 kHz
+    samples, contact by contact). Observed |balance| 3.7e-9 of the energy lost (6e-6
+    with 20 kHz samples: the quadrature's); bound 1e-6."""
+    model = _free_vehicle(2, {"contact_damping": 40.0}, speed=0.0)
+    traj = _kicked(model, 0.5, 0.3, sample_rate=1e5)
+    nd = model.layout.n_dof
+    contacts = _contacts(traj)
+    assert len(contacts) >= 3
+    energy = np.array([mechanical_energy(y, model.arrays) for y in traj.y])
+    rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]
+    work = 0.0
+    for start, end in contacts:
+        sl = slice(start, end + 1)
+        work += scipy.integrate.simpson(40.0 * rate[sl] ** 2, x=traj.t[sl])
+    lost = energy[0] - energy[-1]
+    assert lost > 0.0
+    assert abs(lost - work) < 1e-6 * lost, (lost, work)
+
+
+@pytest.mark.parametrize(
+    ("joint", "field"),
+    [
+        ({"restitution": 0.0}, "joint.restitution"),
+        ({"restitution": 1.5}, "joint.restitution"),
+        ({"restitution": 0.8, "contact_damping": 5.0}, "joint.restitution"),
+        ({"contact_damping": -1.0}, "joint.contact_damping"),
+    ],
+)
+def test_contact_damping_errors(joint, field):
+    """Bad contact-damping inputs name their field."""
+    d = case_dict(0)
+    d["joint"] = {"stiffness": 6.0e5, "freeplay_total_deg": 0.2, **joint}
+    with pytest.raises(sf.CaseError) as err:
+        sf.case_from_dict(d)
+    assert field in str(err.value)
