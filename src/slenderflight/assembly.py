@@ -516,12 +516,13 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
 def joint_inertia(arrays: ModelArrays) -> float:
     """The vehicle's inertia about its joint's deflection at rest, ``1 / (u' M^-1 u)`` with
     ``u`` the deflection's direction ``theta2 - theta1`` and ``M`` the mass matrix at ``q = 0``
-    (every other coordinate free: the effective inertia of an impact of the two sections)
-    [kg m^2]."""
+    of the dry vehicle, its propellant burnt (every other coordinate free: the effective
+    inertia of an impact of the two sections) [kg m^2]."""
     from slenderflight.dynamics import mass_matrix_and_forces
 
     nd = 4 + int(arrays.n_modes[0]) + int(arrays.n_modes[1])
-    mass, _ = mass_matrix_and_forces(0.0, np.zeros(2 * nd), 0.0, arrays)
+    # the dry vehicle (no propellant left): its contacts are mostly in the coast
+    mass, _ = mass_matrix_and_forces(0.0, np.zeros(2 * nd), 0.0, arrays._replace(prop_on=0.0))
     mass = np.tril(mass) + np.tril(mass, -1).T
     u = np.zeros(nd)
     u[2], u[3] = -1.0, 1.0

@@ -75,6 +75,8 @@ ISA_SEA_LEVEL_SPEED_OF_SOUND = 340.294
 #: Largest wind speed [m/s].
 MAX_WIND_SPEED = 1e3
 MAX_GUSTS = 100
+#: Shortest gust [m]: the loads are integrated on fixed strips about 2 cm apart.
+MIN_GUST_LENGTH = 1.0
 #: Thrust [N], burn time [s] and misalignment frequency [rad/s].
 MAX_THRUST = 1e9
 MAX_BURN_TIME = 1e6
@@ -347,6 +349,12 @@ class Joint(_Strict):
             )
         if self.restitution is not None and self.restitution <= 0.0:
             raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
+        if self.restitution is not None and not self.rigid and self.freeplay_total_deg == 0.0:
+            raise field_error(
+                "restitution",
+                "a restitution is of a contact with the stops: it needs a dead band "
+                "(freeplay_total_deg > 0); use damping for a linear spring",
+            )
         if not self.rigid:
             if self.stiffness is None:
                 raise field_error(
@@ -732,7 +740,9 @@ class Gust(_Strict):
     it in turn (the convection delay)."""
 
     start: _bounded(-MAX_ALTITUDE, MAX_ALTITUDE) = Field(description="where it begins [m]")
-    length: _bounded(1e-3, MAX_ALTITUDE) = Field(description="its whole length [m]")
+    length: _bounded(MIN_GUST_LENGTH, MAX_ALTITUDE) = Field(
+        description="its whole length [m] (at least 1 m: the body's strips are about 2 cm)"
+    )
     amplitude: _bounded(-MAX_WIND_SPEED, MAX_WIND_SPEED) = Field(description="peak speed [m/s]")
     direction_deg: FiniteFloat = Field(default=90.0, ge=-180.0, le=180.0)
     across: Literal["altitude", "downrange"] = "altitude"

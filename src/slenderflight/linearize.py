@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slenderflight.assembly import Model
+from slenderflight.assembly import Model, ModelArrays
 from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
 
@@ -74,6 +74,33 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     keep = slice(1, nd)  # drop the axial coordinate X
     w2, shapes = sla.eigh(0.5 * (stiff + stiff.T)[keep, keep], mass[keep, keep])
     return np.sqrt(np.clip(w2, 0.0, None)), shapes
+
+
+def at_ignition(arrays: ModelArrays) -> ModelArrays:
+    """The vehicle of ``arrays`` frozen at ignition for the linearisation: its propellant
+    counted in the dry integrals (no mass flow), and a thrust curve replaced by its mean
+    over the burn (``I_total / t_burn``), constant in time (a constant thrust is left as
+    it is)."""
+    out = arrays
+    if arrays.prop_on > 0.0:
+        grain = arrays.prop_scalars
+        out = out._replace(
+            mass=arrays.mass + grain[0],
+            first_moment=arrays.first_moment + grain[1],
+            second_moment=arrays.second_moment + grain[2],
+            modal_inertia=arrays.modal_inertia + arrays.prop_modal[0],
+            modal_moment=arrays.modal_moment + arrays.prop_modal[1],
+            modal_mass=arrays.modal_mass + arrays.prop_modal_mass,
+            prop_on=0.0,
+        )
+    table = arrays.thrust_table
+    if table.shape[1] > 2 or (table.shape[1] == 2 and table[1, 0] != table[1, 1]):
+        mean = arrays.total_impulse / table[0, -1]
+        end = table[0, -1]
+        out = out._replace(
+            thrust_table=np.array([[0.0, end], [mean, mean], [0.0, arrays.total_impulse]])
+        )
+    return out
 
 
 def _refuse_rigid(model: Model) -> None:
@@ -122,10 +149,12 @@ def linearize(
     k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
     if k_joint < 0.0:
         raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
-    arrays = model.arrays._replace(
+    arrays = at_ignition(model.arrays)._replace(
         joint_stiffness=k_joint,
         joint_half_width=0.0,
         joint_offset=0.0,
+        # the contact dashpot acts on a stop only: not on the slack joint
+        joint_contact_damping=model.arrays.joint_contact_damping if k_joint > 0.0 else 0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
         wind_on=0.0,  # about straight flight through still air

@@ -116,6 +116,7 @@ def test_energy_lost_is_the_dashpots_work():
         ({"restitution": 1.5}, "joint.restitution"),
         ({"restitution": 0.8, "contact_damping": 5.0}, "joint.restitution"),
         ({"contact_damping": -1.0}, "joint.contact_damping"),
+        ({"restitution": 0.8, "freeplay_total_deg": 0.0}, "joint.restitution"),
     ],
 )
 def test_contact_damping_errors(joint, field):
@@ -125,3 +126,17 @@ def test_contact_damping_errors(joint, field):
     with pytest.raises(sf.CaseError) as err:
         sf.case_from_dict(d)
     assert field in str(err.value)
+
+
+def test_the_slack_linearisation_has_no_contact_dashpot():
+    """The contact dashpot acts on the stops only: the slack joint's linear system (K = 0)
+    is the same with or without one, the contact's (K) differs."""
+    from slenderflight.linearize import linearize
+
+    plain = _free_vehicle(1, {})
+    damped = _free_vehicle(1, {"contact_damping": 2000.0})
+    for speed in (100.0, 800.0):
+        slack = [linearize(m, speed, joint_stiffness=0.0).matrix for m in (plain, damped)]
+        assert np.array_equal(*slack)
+        contact = [linearize(m, speed).matrix for m in (plain, damped)]
+        assert not np.allclose(*contact)

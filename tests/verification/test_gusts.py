@@ -78,11 +78,17 @@ def _mass(model, y):
     return np.tril(mass) + np.tril(mass, -1).T
 
 
-@pytest.mark.parametrize("across", ["downrange", "altitude"])
-def test_gust_loads_against_quadrature(across):
-    """With the body half inside the gust (its front on the rising part) the right-hand
-    side gains ``M^-1 Q_gust``, ``Q_gust`` from the finer quadrature above; observed relative
-    difference 1.4e-11 and 1.2e-11, bound 1e-8."""
+@pytest.mark.parametrize(
+    ("across", "nose_in", "bound"),
+    [("downrange", 0.4, 1e-8), ("altitude", 0.4, 1e-8), ("downrange", 0.1, 1e-6)],
+)
+def test_gust_loads_against_quadrature(across, nose_in, bound):
+    """The right-hand side gains ``M^-1 Q_gust``, ``Q_gust`` from the finer quadrature
+    above (broken where the strips meet the gust's ends). With the whole body inside the
+    gust (nose 8 m into it, tail 3.7 m) observed relative difference 1.4e-11 and 1.2e-11,
+    bound 1e-8; with the gust's start between the tail and the nose (nose 2 m into it) the
+    kernel's fixed strips, which do not break at the gust's ends, give 5.9e-10 (a second
+    reader found up to 4.5e-6 at other positions of a 20 m gust), bound 1e-6."""
     d = case_dict(2, gusts=[{**GUST, "across": across}], thrust={"force": 0.0})
     model = sf.assemble(sf.case_from_dict(d))
     still = model.arrays._replace(gust_on=0.0)
@@ -91,7 +97,7 @@ def test_gust_loads_against_quadrature(across):
     th = math.radians(35.0 if across == "downrange" else 60.0)
     y[2], y[3] = th, th + 0.01
     y[4:8] = [0.01, -0.004, 0.008, 0.002]
-    z_nose = GUST["start"] + 0.4 * GUST["length"]
+    z_nose = GUST["start"] + nose_in * GUST["length"]
     if across == "downrange":
         y[0] = z_nose - 2.5 * math.cos(th)
     else:
@@ -100,10 +106,10 @@ def test_gust_loads_against_quadrature(across):
     delta = rhs(0.0, y, 0.0, model.arrays) - rhs(0.0, y, 0.0, still)
     expected = np.linalg.solve(_mass(model, y), gust_forces(model, y, GUST, across))
     nd = lay.n_dof
-    assert np.abs(delta[nd:]).max() > 0.1  # the gust acts
+    assert np.abs(delta[nd:]).max() > 1e-3  # the gust acts
     assert np.allclose(delta[:nd], 0.0)
     err = np.abs(delta[nd:] - expected).max() / np.abs(expected).max()
-    assert err < 1e-8, err
+    assert err < bound, err
 
 
 def test_gust_response_against_the_linearised_model():
@@ -171,7 +177,7 @@ def test_no_gust_is_today():
 def test_gust_errors():
     """A gust's fields are validated with named errors."""
     for gust, field in (
-        ({**GUST, "length": 0.0}, "gusts.0.length"),
+        ({**GUST, "length": 0.5}, "gusts.0.length"),
         ({**GUST, "across": "sideways"}, "gusts.0.across"),
         ({**GUST, "gust": 1}, "gusts.0.gust"),
     ):

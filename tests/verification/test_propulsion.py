@@ -376,3 +376,73 @@ def test_modes_through_the_burn(fraction):
     measured = {1.0: [2.2e-6, 2.1e-4, 4.1e-3], 0.5: [1.3e-6, 1.1e-4, 1.9e-3]}
     measured[0.1] = [1.6e-7, 1.1e-5, 1.4e-4]
     assert np.all(error[:3] < 2.0 * np.array(measured[fraction])), error
+
+
+def test_gas_flow_integrals_against_quadrature():
+    """The integrals of the gas's flow to the nozzle (docs/model.md, section 6.1) against
+    adaptive SciPy quadrature of their definitions with the aft section's modes:
+    ``W0 = int w``, ``A_i = int w phi_i``, ``B_i = int w phi_i'``, ``C_i = int w x phi_i'``,
+    ``D_ik = int w phi_i' phi_k``, ``w`` rising linearly over the grain and 1 behind it.
+    Also ``W0 = L - x_grain`` and ``B = phi(L) - mean of phi over the grain`` (the identities
+    that make the burn Galilean invariant). Observed <= 4e-11; bound 1e-9."""
+    d = case_dict(3, propellant={"mass": 25.0, **GRAIN})
+    model = sf.assemble(sf.case_from_dict(d))
+    p, modes, length = model.arrays, model.modes[0], model.case.sections[0].length
+    a, b = GRAIN["x_start"], GRAIN["x_end"]
+
+    def w(x):
+        return min(max((x - a) / (b - a), 0.0), 1.0)
+
+    def quad(f):
+        return scipy.integrate.quad(f, a, length, points=[b], epsabs=1e-14, epsrel=1e-13)[0]
+
+    phi = lambda x, i: modes.shape([x])[i, 0]  # noqa: E731
+    dphi = lambda x, i: modes.slope([x])[i, 0]  # noqa: E731
+    assert p.gas_flow[3, 0] == pytest.approx(quad(w), rel=1e-9)
+    assert p.gas_flow[3, 0] == pytest.approx(length - 0.5 * (a + b), rel=1e-9)
+    for i in range(3):
+        assert p.gas_flow[0, i] == pytest.approx(quad(lambda x, i=i: w(x) * phi(x, i)), rel=1e-9)
+        assert p.gas_flow[1, i] == pytest.approx(quad(lambda x, i=i: w(x) * dphi(x, i)), rel=1e-9)
+        assert p.gas_flow[2, i] == pytest.approx(
+            quad(lambda x, i=i: w(x) * x * dphi(x, i)), rel=1e-9
+        )
+        mean = p.prop_modal_inertia[0, i] / p.prop_mass[0]
+        assert p.gas_flow[1, i] == pytest.approx(p.tip_phi[0, i] - mean, rel=1e-9)
+        for k in range(3):
+            ref = quad(lambda x, i=i, k=k: w(x) * dphi(x, i) * phi(x, k))
+            assert p.gas_flow_d[i, k] == pytest.approx(ref, rel=1e-9, abs=1e-12)
+
+
+def test_stability_takes_a_curve_at_its_mean_thrust(tmp_path):
+    """``stability --thrust`` with a thrust curve linearises with the curve's mean over the
+    burn (a motor file's curve starts at 0 N, which would be no thrust at all): the same
+    system as the constant thrust ``I_total / t_burn``; and with a propellant, the vehicle
+    at ignition without mass flow, so the burn rate does not enter."""
+    from slenderflight.linearize import linearize
+
+    case = burn_case(tmp_path, 1)
+    curve = sf.assemble(case.model_copy(update={"propellant": None}))
+    mean = case.thrust.total_impulse / case.thrust.burn_end
+    d = case_dict(1, thrust={"force": mean, "burn_time": case.thrust.burn_end})
+    constant = sf.assemble(sf.case_from_dict(d))
+    a = linearize(curve, 600.0, thrust=True).matrix
+    b = linearize(constant, 600.0, thrust=True).matrix
+    assert np.allclose(a, b, rtol=1e-13, atol=1e-12)
+    d_twice = case_dict(1, thrust={"force": 2.0 * mean, "burn_time": case.thrust.burn_end})
+    twice = linearize(sf.assemble(sf.case_from_dict(d_twice)), 600.0, thrust=True).matrix
+    assert not np.allclose(a, twice)  # the thrust is in it
+    burning = sf.assemble(case)
+    slower = sf.assemble(case.with_changes(**{"thrust.curve.force.1": 4000.0}))
+    # at ignition with no mass flow: only the mean thrust changes between the two
+    mean_slow = slower.case.thrust.total_impulse / slower.case.thrust.burn_end
+    d2 = case_dict(
+        1, thrust={"force": mean_slow, "burn_time": 1.5}, propellant=case.propellant.model_dump()
+    )
+    ref = sf.assemble(sf.case_from_dict(d2))
+    assert np.allclose(
+        linearize(slower, 600.0, thrust=True).matrix,
+        linearize(ref, 600.0, thrust=True).matrix,
+        rtol=1e-13,
+        atol=1e-12,
+    )
+    assert linearize(burning, 600.0, thrust=True).matrix.shape == a.shape
