@@ -179,8 +179,16 @@ def quadrature_grid(
     for dist in (section.mass_per_length, section.bending_stiffness, section.lift_slope):
         if hasattr(dist, "x"):
             breaks.append(np.asarray(dist.x))
+    return _composite_gauss(breaks, lo, hi, section.length)
+
+
+def _composite_gauss(
+    breaks: list, lo: float, hi: float, length: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """8-point Gauss-Legendre nodes and weights on each interval between the ``breaks``
+    that lie in ``[lo, hi]`` (breaks closer than ``1e-12 length`` merged)."""
     edges = np.unique(np.clip(np.concatenate(breaks), lo, hi))
-    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * section.length])]
+    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * length])]
     a, b = edges[:-1, None], edges[1:, None]
     x = 0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X
     w = 0.5 * (b - a) * _GAUSS_W
@@ -217,12 +225,7 @@ def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals
     phi, dphi, ddphi = modes.shape(x), modes.slope(x), modes.curvature(x)
     ei = section.stiffness_at(x) * w
     return SectionIntegrals(
-        mass=float(dm.sum()),
-        first_moment=float(x @ dm),
-        second_moment=float(x**2 @ dm),
-        modal_inertia=phi @ dm,
-        modal_moment=phi @ (x * dm),
-        modal_mass=(phi * dm) @ phi.T,
+        **mass_integrals(x, dm, phi)._asdict(),
         modal_stiff=(ddphi * ei) @ ddphi.T,
         lift=float(dl.sum()),
         lift_moment=float(x @ dl),
@@ -237,8 +240,8 @@ def section_integrals(section: Section, modes: SectionModes) -> SectionIntegrals
 
 
 class PropellantIntegrals(NamedTuple):
-    """The mass integrals of the whole propellant of one section (module docstring's
-    definitions with ``dm`` the grain's), in that section's modes."""
+    """The mass integrals of one mass distribution in a section's modes (module docstring's
+    definitions): a section's own (part of :class:`SectionIntegrals`) or its grain's."""
 
     mass: float
     first_moment: float
@@ -259,6 +262,12 @@ def propellant_integrals(
     x, w = quadrature_grid(section, (propellant.x_start, propellant.x_end))
     dm = propellant.mass / (propellant.x_end - propellant.x_start) * w
     phi = modes.shape(x)
+    return mass_integrals(x, dm, phi)
+
+
+def mass_integrals(x: np.ndarray, dm: np.ndarray, phi: np.ndarray) -> PropellantIntegrals:
+    """The mass integrals (module docstring) of the mass elements ``dm`` at stations ``x``
+    with the mode shapes ``phi`` there: a section's, or its grain's."""
     return PropellantIntegrals(
         mass=float(dm.sum()),
         first_moment=float(x @ dm),
@@ -289,11 +298,7 @@ def gust_strips(
     :data:`GUST_SUBDIVISIONS` equal parts; the gust varies along the body, so these integrals
     are taken in flight)."""
     breaks = [np.linspace(0.0, section.length, GUST_SUBDIVISIONS + 1), section.lift_slope.x]
-    edges = np.unique(np.clip(np.concatenate(breaks), 0.0, section.length))
-    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * section.length])]
-    a, b = edges[:-1, None], edges[1:, None]
-    x = (0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X).ravel()
-    w = (0.5 * (b - a) * _GAUSS_W).ravel()
+    x, w = _composite_gauss(breaks, 0.0, section.length, section.length)
     phi = np.zeros((n_max, x.size))
     if modes.n_modes:
         phi[: modes.n_modes] = modes.shape(x)

@@ -124,6 +124,24 @@ def field_error(field: str, message: str) -> PydanticCustomError:
     return PydanticCustomError("case_field", "{message}", {"field": field, "message": message})
 
 
+def check_columns(axis: str, values: list, **columns: list) -> None:
+    """Raise the named error of a table whose ``axis`` column is not strictly increasing,
+    or whose other ``columns`` do not have as many points as it."""
+    for i in range(1, len(values)):
+        if values[i] <= values[i - 1]:
+            raise field_error(
+                f"{axis}.{i}",
+                f"{axis} must be strictly increasing (got {values[i]!r} after {values[i - 1]!r})",
+            )
+    for name, column in columns.items():
+        if len(column) != len(values):
+            raise field_error(
+                name,
+                f"{axis} has {len(values)} points but {name} has {len(column)}; they "
+                "must have the same length",
+            )
+
+
 class _Strict(BaseModel):
     """Base for all schema blocks: unknown keys are errors, values are frozen, and types are
     strict: no string, boolean or float is converted to a number, integer or boolean (an
@@ -400,20 +418,7 @@ class _MachTable(_Strict):
     )
 
     def _check_lengths(self, **columns: list) -> None:
-        for i in range(1, len(self.mach)):
-            if self.mach[i] <= self.mach[i - 1]:
-                raise field_error(
-                    f"mach.{i}",
-                    f"mach must be strictly increasing (got {self.mach[i]!r} after "
-                    f"{self.mach[i - 1]!r})",
-                )
-        for name, values in columns.items():
-            if len(values) != len(self.mach):
-                raise field_error(
-                    name,
-                    f"mach has {len(self.mach)} points but {name} has {len(values)}; they "
-                    "must have the same length",
-                )
+        check_columns("mach", self.mach, **columns)
 
 
 class DragTable(_MachTable):
@@ -509,19 +514,7 @@ class ThrustCurve(_Strict):
             raise field_error(
                 "time.0", f"the curve starts at ignition, time 0 (got {self.time[0]!r})"
             )
-        for i in range(1, len(self.time)):
-            if self.time[i] <= self.time[i - 1]:
-                raise field_error(
-                    f"time.{i}",
-                    f"time must be strictly increasing (got {self.time[i]!r} after "
-                    f"{self.time[i - 1]!r})",
-                )
-        if len(self.force) != len(self.time):
-            raise field_error(
-                "force",
-                f"time has {len(self.time)} points but force has {len(self.force)}; they "
-                "must have the same length",
-            )
+        check_columns("time", self.time, force=self.force)
         if max(self.force) <= 0.0:
             raise field_error("force", "the curve has no thrust (every force is 0)")
         return self
@@ -715,19 +708,7 @@ class Wind(_Strict):
 
     @model_validator(mode="after")
     def _check(self) -> Wind:
-        for i in range(1, len(self.altitude)):
-            if self.altitude[i] <= self.altitude[i - 1]:
-                raise field_error(
-                    f"altitude.{i}",
-                    f"altitude must be strictly increasing (got {self.altitude[i]!r} after "
-                    f"{self.altitude[i - 1]!r})",
-                )
-        if len(self.speed) != len(self.altitude):
-            raise field_error(
-                "speed",
-                f"altitude has {len(self.altitude)} points but speed has {len(self.speed)}; "
-                "they must have the same length",
-            )
+        check_columns("altitude", self.altitude, speed=self.speed)
         return self
 
 
