@@ -20,7 +20,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at, table_at, wind_at
-from slenderflight.joint import EXACT, contact_moment, joint_energy, joint_moment
+from slenderflight.joints import EXACT, contact_moment, joint_energy, joint_moment
 from slenderflight.propulsion import burn_state
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -43,7 +43,7 @@ def mass_matrix_and_forces(t, y, thrust_on, p, region=EXACT):
     p : ModelArrays
         Assembled model.
     region : int
-        The joint region whose law holds (:func:`slenderflight.joint.joint_moment`); by
+        The joint region whose law holds (:func:`slenderflight.joints.joint_moment`); by
         default the law is taken from the deflection.
     """
     nd = 4 + p.n_modes[0] + p.n_modes[1]

@@ -208,7 +208,7 @@ def plot_lift_distribution(case, path: str | Path) -> Path:
 
 def plot_spring_law(stiffness: float, freeplay_total_deg: dict[str, float], path) -> Path:
     """Joint moment versus joint angle for several dead-band widths (the paper's Fig. 4)."""
-    from slenderflight.joint import joint_moment
+    from slenderflight.joints import joint_moment
 
     widest = max(freeplay_total_deg.values())
     angle_deg = np.linspace(-(widest + 1.0), widest + 1.0, 801)

@@ -26,7 +26,7 @@ from numba import njit
 from slenderflight.assembly import Model
 from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.io import case_to_toml
-from slenderflight.joint import joint_moment, region_name
+from slenderflight.joints import joint_moment, region_name
 from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly

@@ -43,7 +43,7 @@ from slenderflight.cost import warn_if_slow
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, reference
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
-from slenderflight.joint import boundaries, region_name, region_of, regions_of
+from slenderflight.joints import boundaries, region_name, region_of, regions_of
 from slenderflight.results import Event, Status, Trajectory
 
 #: steps of a segment kernel between two pauses

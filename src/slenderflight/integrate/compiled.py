@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from slenderflight.integrate import Segment, dop853, radau, sample_rows
-from slenderflight.joint import EXACT
+from slenderflight.joints import EXACT
 
 KERNELS = {"DOP853": dop853.integrate_segment, "Radau": radau.integrate_segment}
 
@@ -48,7 +48,7 @@ def run_segment(
     None), and the segment's ``t``/``y`` are views of them: no per-segment copy or search
     over the grid beyond a bisection. Returns after at most ``max_steps`` steps with
     ``paused=True`` so that the caller can report progress and resume. ``region`` is the
-    joint law the segment holds (:func:`slenderflight.joint.joint_moment`).
+    joint law the segment holds (:func:`slenderflight.joints.joint_moment`).
     """
     out, k_start = sample_rows(samples, t0, np.size(y0), out)
     levels = np.array([b[0] for b in watch], dtype=float)

@@ -154,7 +154,7 @@ def integrate_segment(
     stiff_after=0,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event, the joint held in
-    ``region``'s law (:func:`slenderflight.joint.joint_moment`).
+    ``region``'s law (:func:`slenderflight.joints.joint_moment`).
 
     With ``stiff_after > 0`` Hairer's stiffness test runs after every accepted step
     (``h * |lambda| ~ h |f(y_new) - f(y_12)| / |y_new - y_12|`` above 6.1, the stability

@@ -7,7 +7,7 @@ method's segment kernel (:func:`slenderflight.integrate.dop853.integrate_segment
 :func:`fly` does what a restart needs:
 
 * a joint boundary crossed: the event is recorded with the region entered, the region's
-  boundaries are asked of the joint law (:func:`slenderflight.joint.watch_into`), and the
+  boundaries are asked of the joint law (:func:`slenderflight.joints.watch_into`), and the
   integration restarts there with a short first step;
 * burn-out (a fixed time that ends a segment): the thrust is switched off, the region is
   taken from the state, and the integration restarts;
@@ -34,7 +34,7 @@ from numba import njit
 
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, radau
 from slenderflight.integrate.common import MAX_APOGEES
-from slenderflight.joint import region_of, watch_into
+from slenderflight.joints import region_of, watch_into
 
 # methods; AUTO flies DOP853 and goes over to Radau for the rest of a segment where DOP853's
 # step is held by stability (its stiffness test), back to DOP853 at the next restart

@@ -44,7 +44,7 @@ from slenderflight.integrate.common import (
     rms_norm,
     smallest_step,
 )
-from slenderflight.joint import EXACT
+from slenderflight.joints import EXACT
 
 S6 = 6.0**0.5
 C = np.array([(4.0 - S6) / 10.0, (4.0 + S6) / 10.0, 1.0])  # collocation nodes

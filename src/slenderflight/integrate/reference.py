@@ -12,7 +12,7 @@ import numpy as np
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, Segment, sample_rows
 from slenderflight.integrate.common import validity_margin
-from slenderflight.joint import EXACT
+from slenderflight.joints import EXACT
 
 
 def run_segment(
