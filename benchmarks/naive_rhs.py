@@ -21,12 +21,10 @@ def _density(altitude: float, p) -> float:
     return float(np.interp(altitude, p.atmosphere_altitude, p.atmosphere_density))
 
 
-def _joint_moment(delta: float, half_width: float, stiffness: float) -> float:
-    if delta >= half_width:
-        return stiffness * (delta - half_width)
-    if delta <= -half_width:
-        return stiffness * (delta + half_width)
-    return 0.0
+def _joint_moment(delta: float, law: np.ndarray) -> float:
+    # the piecewise-linear law's table (slenderflight.joints.law): region by breakpoints
+    i = int(np.searchsorted(law[0, :-1], delta, side="right"))
+    return law[3, i] + law[1, i] * (delta - law[2, i])
 
 
 def naive_rhs(t, y, thrust_on, p):
@@ -103,7 +101,7 @@ def naive_rhs(t, y, thrust_on, p):
         speed = math.hypot(vx, vy)
         f[0] -= qs * cd * speed * vx
         f[1] -= qs * cd * speed * vy
-    m_joint = _joint_moment(q[3] - q[2] - p.joint_offset, p.joint_half_width, p.joint_stiffness)
+    m_joint = _joint_moment(q[3] - q[2] - p.joint_offset, p.joint_law)
     m_joint += p.joint_damping * (qd[3] - qd[2])
     f[2] += m_joint
     f[3] -= m_joint

@@ -40,6 +40,7 @@ import numpy as np
 
 from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
+from slenderflight.joints.piecewise import law_of
 from slenderflight.modes import SectionModes, section_modes
 from slenderflight.propulsion import running_impulse
 from slenderflight.state import StateLayout
@@ -100,11 +101,9 @@ class ModelArrays(NamedTuple):
     strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
     joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
-    joint_stiffness: float
-    joint_half_width: float
+    joint_law: np.ndarray  # (7, regions) the piecewise-linear law (joints.law's rows)
     joint_offset: float
     joint_damping: float
-    joint_contact_damping: float  # the dashpot acting on a stop only [N m s/rad]
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
     total_impulse: float
     prop_on: float  # 1 with a propellant that burns off
@@ -277,10 +276,6 @@ def mass_integrals(x: np.ndarray, dm: np.ndarray, phi: np.ndarray) -> Propellant
         modal_mass=(phi * dm) @ phi.T,
     )
 
-
-#: The dead band's half width [rad] recorded for a rigid joint, whose deflection stays 0:
-#: the joint's events and its (zero) law then never act.
-RIGID_HALF_WIDTH = 0.5
 
 #: Rows of :attr:`ModelArrays.gusts`.
 GUST_START, GUST_LENGTH, GUST_AMPLITUDE, GUST_DIRECTION, GUST_ACROSS_ALTITUDE = range(5)
@@ -481,12 +476,10 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
         joint_rigid=1.0 if case.joint.rigid else 0.0,
-        # a rigid joint: no spring, and boundaries no deflection reaches (it stays 0)
-        joint_stiffness=0.0 if case.joint.rigid else float(case.joint.stiffness),
-        joint_half_width=RIGID_HALF_WIDTH if case.joint.rigid else case.joint.half_width_rad,
+        # a rigid joint: no spring and no breakpoint (its deflection stays 0)
+        joint_law=law_of(case.joint).table(),  # its restitution's dashpot set below
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
-        joint_contact_damping=0.0,  # set below, from the restitution if given
         thrust_table=np.stack(
             [thrust_time, thrust_curve, running_impulse(thrust_time, thrust_curve)]
         ),
@@ -510,10 +503,10 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
     )
     joint = case.joint
     if joint.restitution is not None:
-        damping = restitution_damping(joint.restitution, joint.stiffness, joint_inertia(arrays))
-        arrays = arrays._replace(joint_contact_damping=damping)
-    else:
-        arrays = arrays._replace(joint_contact_damping=float(joint.contact_damping))
+        law = law_of(joint)
+        inertia = joint_inertia(arrays)
+        damping = [restitution_damping(joint.restitution, k, inertia) for k in law.stiffnesses]
+        arrays = arrays._replace(joint_law=law.with_contact_damping(damping).table())
     check_finite(case, arrays)
     return Model(case=case, modes=modes, layout=layout, arrays=arrays)
 
@@ -568,11 +561,9 @@ _SCALAR_SOURCES = {
     "sound_speed": "aerodynamics.speed_of_sound",
     "wind_speed": "wind.speed",
     "gusts": "gusts",
-    "joint_stiffness": "joint.stiffness",
-    "joint_half_width": "joint.freeplay_total_deg",
+    "joint_law": "joint",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
-    "joint_contact_damping": "joint.contact_damping",
     "thrust_table": "thrust.curve",
     "total_impulse": "thrust.curve",
     "prop_scalars": "propellant",

@@ -60,6 +60,9 @@ MAX_NAME_LENGTH = 200
 #: Joint stiffness K [N m/rad] and damping [N m s/rad].
 JOINT_STIFFNESS_RANGE = (1e-6, 1e12)
 MAX_JOINT_DAMPING = 1e9
+#: Breakpoints of a piecewise-linear joint law, and its largest preload [N m].
+MAX_JOINT_BREAKPOINTS = 16
+MAX_JOINT_PRELOAD = 1e9
 #: Gravity [m/s^2].
 MAX_GRAVITY = 1e3
 #: Reference area [m^2], air density [kg/m^3] and zero-lift drag coefficient.
@@ -325,13 +328,22 @@ def _evaluate(dist: Distribution, x: np.ndarray) -> np.ndarray:
 
 
 class Joint(_Strict):
-    """Rotational spring with a symmetric freeplay dead band (paper Fig. 4).
+    """The joint's law: a spring with a dead band (paper Fig. 4), any continuous
+    piecewise-linear spring, or the rigid constraint; contact damping on its stops.
 
-    The joint moment is zero while ``|delta| <= freeplay_total/2`` with
+    ``law = "freeplay"`` (the default): the moment is zero (``inner_stiffness`` times
+    ``delta`` for a bilinear spring) while ``|delta| <= freeplay_total/2`` with
     ``delta = theta2 - theta1 - offset``, and ``stiffness * (|delta| - freeplay_total/2)``
-    (restoring) outside. ``freeplay_total_deg = 0`` is a linear spring.
+    more (restoring) outside. ``freeplay_total_deg = 0`` is a linear spring.
+
+    ``law = "piecewise-linear"``: ``stiffnesses`` between the ``breakpoints_deg`` (of
+    ``delta``), continuous, ``preload`` at ``delta = 0``: asymmetric stops, preloaded or
+    multi-stage springs.
     """
 
+    law: Literal["freeplay", "piecewise-linear"] = Field(
+        default="freeplay", description="the spring's law: freeplay or piecewise-linear"
+    )
     rigid: bool = Field(
         default=False,
         description="a rigid joint: the constraint theta2 = theta1 (one pitch degree of "
@@ -343,15 +355,40 @@ class Joint(_Strict):
     freeplay_total_deg: NonNegativeFloat = Field(
         default=0.0, lt=90.0, description="total dead-band width [deg]"
     )
+    inner_stiffness: _bounded(0.0, JOINT_STIFFNESS_RANGE[1]) = Field(
+        default=0.0,
+        description="stiffness inside the dead band [N m/rad] (a bilinear spring; 0: slack)",
+    )
+    breakpoints_deg: list[_bounded(-45.0, 45.0)] = Field(
+        default_factory=list,
+        max_length=MAX_JOINT_BREAKPOINTS,
+        description="piecewise-linear law: the deflections where the slope changes [deg], "
+        "increasing",
+    )
+    stiffnesses: list[_bounded(0.0, JOINT_STIFFNESS_RANGE[1])] = Field(
+        default_factory=list,
+        max_length=MAX_JOINT_BREAKPOINTS + 1,
+        description="piecewise-linear law: the stiffness of each region [N m/rad], one more "
+        "than breakpoints_deg",
+    )
+    preload: _bounded(-MAX_JOINT_PRELOAD, MAX_JOINT_PRELOAD) = Field(
+        default=0.0, description="piecewise-linear law: the moment at zero deflection [N m]"
+    )
     offset_deg: FiniteFloat = Field(
         default=0.0, ge=-45.0, le=45.0, description="centre of the dead band [deg]"
     )
     damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
         default=0.0, description="viscous damping [N m s/rad]"
     )
+    contact: Literal["dashpot", "hunt-crossley"] = Field(
+        default="dashpot",
+        description="the contact damping's law on the stops: a dashpot c rate, or "
+        "Hunt-Crossley lambda p rate (p the penetration), whose moment starts from zero",
+    )
     contact_damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
         default=0.0,
-        description="a dashpot acting only while the joint is on a stop [N m s/rad]",
+        description="the damping acting only while the joint is on a stop: c [N m s/rad], "
+        "or lambda [N m s/rad^2] for Hunt-Crossley",
     )
     restitution: _bounded(0.0, 1.0) | None = Field(
         default=None,
@@ -367,18 +404,68 @@ class Joint(_Strict):
             )
         if self.restitution is not None and self.restitution <= 0.0:
             raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
-        if self.restitution is not None and not self.rigid and self.freeplay_total_deg == 0.0:
+        if self.restitution is not None and self.contact == "hunt-crossley":
+            raise field_error(
+                "restitution",
+                "a Hunt-Crossley contact's restitution depends on the approach rate: give "
+                'its contact_damping (lambda) instead, or contact = "dashpot"',
+            )
+        if self.rigid:
+            return self._rigid_only()
+        if self.law == "piecewise-linear":
+            self._check_piecewise()
+        else:
+            self._check_freeplay()
+        has_stop = self.freeplay_total_deg > 0.0 or bool(self.breakpoints_deg)
+        if self.restitution is not None and not has_stop:
             raise field_error(
                 "restitution",
                 "a restitution is of a contact with the stops: it needs a dead band "
                 "(freeplay_total_deg > 0); use damping for a linear spring",
             )
-        if not self.rigid:
-            if self.stiffness is None:
+        if self.contact == "hunt-crossley" and not has_stop:
+            raise field_error(
+                "contact",
+                "a Hunt-Crossley contact needs a stop to penetrate (freeplay_total_deg > 0 "
+                "or breakpoints_deg); use damping for a linear spring",
+            )
+        return self
+
+    def _check_freeplay(self) -> None:
+        if self.stiffness is None:
+            raise field_error(
+                "stiffness", "Field required: the joint's stiffness [N m/rad] (or rigid = true)"
+            )
+        for name in ("breakpoints_deg", "stiffnesses", "preload"):
+            if getattr(self, name):
+                raise field_error(name, 'belongs to law = "piecewise-linear"')
+        if self.inner_stiffness > 0.0 and self.freeplay_total_deg == 0.0:
+            raise field_error(
+                "inner_stiffness", "is the stiffness inside a dead band: freeplay_total_deg is 0"
+            )
+
+    def _check_piecewise(self) -> None:
+        for name, default in (("stiffness", None), ("freeplay_total_deg", 0.0)):
+            if getattr(self, name) != default:
                 raise field_error(
-                    "stiffness", "Field required: the joint's stiffness [N m/rad] (or rigid = true)"
+                    name,
+                    "the piecewise-linear law takes stiffnesses and breakpoints_deg instead",
                 )
-            return self
+        if self.inner_stiffness > 0.0:
+            raise field_error("inner_stiffness", 'belongs to law = "freeplay"')
+        breaks = self.breakpoints_deg
+        if any(b1 <= b0 for b0, b1 in zip(breaks, breaks[1:], strict=False)):
+            raise field_error("breakpoints_deg", "must increase strictly")
+        if len(self.stiffnesses) != len(breaks) + 1:
+            raise field_error(
+                "stiffnesses",
+                f"needs one stiffness per region: {len(breaks) + 1} for {len(breaks)} "
+                f"breakpoints, got {len(self.stiffnesses)}",
+            )
+        if all(k == 0.0 for k in self.stiffnesses):
+            raise field_error("stiffnesses", "at least one region needs a stiffness > 0")
+
+    def _rigid_only(self) -> Joint:
         given = [
             name
             for name, default in (
@@ -388,6 +475,12 @@ class Joint(_Strict):
                 ("damping", 0.0),
                 ("contact_damping", 0.0),
                 ("restitution", None),
+                ("inner_stiffness", 0.0),
+                ("breakpoints_deg", []),
+                ("stiffnesses", []),
+                ("preload", 0.0),
+                ("law", "freeplay"),
+                ("contact", "dashpot"),
             )
             if getattr(self, name) != default
         ]

@@ -16,6 +16,7 @@ from pathlib import Path
 
 from slenderflight.assembly import assemble
 from slenderflight.io import CaseError, case_to_toml, load_case
+from slenderflight.joints.piecewise import law_of
 from slenderflight.paper_case import paper_case
 
 DEFAULT_OUTPUT = "slenderflight-out"
@@ -296,12 +297,10 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
     model = assemble(case)
     kw = {"gravity": args.gravity, "thrust": args.thrust}
-    states = {"contact": None}
-    if case.joint.freeplay_total_deg > 0.0:
-        states["slack"] = 0.0
+    states = law_of(case.joint).tangent_states()  # the law's bounds: a region for each
     start = time.perf_counter()
     results = {
-        name: stability(model, speeds, joint_stiffness=k, **kw) for name, k in states.items()
+        name: stability(model, speeds, joint_region=region, **kw) for name, region in states.items()
     }
     elapsed = time.perf_counter() - start
     print(

@@ -202,9 +202,9 @@ def _fill(t, y, thrust_on, p, mass, f, region):
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
     rate = qd[3] - qd[2]
-    m_joint = joint_moment(delta, p.joint_half_width, p.joint_stiffness, region)
+    m_joint = joint_moment(delta, p.joint_law, region)
     m_joint += p.joint_damping * rate
-    m_joint += contact_moment(delta, rate, p.joint_half_width, p.joint_contact_damping, region)
+    m_joint += contact_moment(delta, rate, p.joint_law, region)
     f[2] += m_joint
     f[3] -= m_joint
     # follower thrust at the tail of the aft section (Eq. T)
@@ -548,5 +548,5 @@ def mechanical_energy(y, p, t=0.0):
         energy += g * (p.side[j] * gm * np.sin(th) + ie * np.cos(th))
         off += n
     delta = y[3] - y[2] - p.joint_offset
-    energy += joint_energy(delta, p.joint_half_width, p.joint_stiffness)
+    energy += joint_energy(delta, p.joint_law)
     return energy

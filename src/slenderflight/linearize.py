@@ -21,8 +21,11 @@ Zero-lift drag is left out: with it a straight flight at constant speed is not a
 of sound at the reference altitude (0 m), and their derivative with speed (zero at the
 reference, where the angles of attack are zero) through the complex step.
 
-The freeplay joint has no single linearisation: :func:`linearize` takes the joint stiffness
-to use (0 for the slack joint, K for the joint in contact) and always a linear law.
+A non-smooth joint law has no single linearisation: :func:`linearize` takes one region of
+the law (``joint_region``: its slope and its contact dashpot, the law's bounds listed by
+:meth:`slenderflight.joints.piecewise.PiecewiseLinear.tangent_states`), or a joint
+stiffness to use (0 for the slack joint, K for the joint in contact), and always a linear
+law.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ import numpy as np
 from slenderflight.assembly import Model, ModelArrays
 from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
+from slenderflight.joints.piecewise import default_region, linear_table, tangent
 
 COMPLEX_STEP = 1e-30
 
@@ -59,9 +63,9 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     import scipy.linalg as sla
 
     _refuse_rigid(model)
-    k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
+    k_joint, _ = joint_state(model, joint_stiffness, None)
     arrays = model.arrays._replace(
-        joint_stiffness=k_joint, joint_half_width=0.0, joint_offset=0.0, gravity=0.0, aero_on=0.0
+        joint_law=linear_table(k_joint), joint_offset=0.0, gravity=0.0, aero_on=0.0
     )
     nd = model.layout.n_dof
     y0 = np.zeros(model.layout.n_state)
@@ -103,6 +107,23 @@ def at_ignition(arrays: ModelArrays) -> ModelArrays:
     return out
 
 
+def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, float]:
+    """``(stiffness, contact dashpot)`` of the linearised joint (see :func:`linearize`)."""
+    table = model.arrays.joint_law
+    if joint_region is not None:
+        if joint_stiffness is not None:
+            raise ValueError("give joint_stiffness or joint_region, not both")
+        return tangent(table, joint_region)
+    k_default, dashpot = tangent(table, default_region(table))
+    if joint_stiffness is None:
+        return k_default, dashpot
+    k_joint = float(joint_stiffness)
+    if not k_joint >= 0.0:
+        raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
+    # the contact dashpot acts on a stop only: not on the slack joint
+    return k_joint, dashpot if k_joint > 0.0 else 0.0
+
+
 def _refuse_rigid(model: Model) -> None:
     if model.case.joint.rigid:
         raise CaseError(
@@ -134,27 +155,25 @@ def linearize(
     speed: float,
     *,
     joint_stiffness: float | None = None,
+    joint_region: int | None = None,
     gravity: bool = False,
     thrust: bool = False,
 ) -> LinearSystem:
     """Linear system of the vehicle in straight flight at ``speed`` [m/s].
 
-    ``joint_stiffness`` defaults to the case's K (the joint in contact); pass 0 for the
-    slack joint. Gravity and thrust are off unless asked for.
+    The joint takes the linear law of region ``joint_region`` of its law (its slope and its
+    contact dashpot), or a spring ``joint_stiffness`` (with the contact dashpot if it is
+    above 0; pass 0 for the slack joint); by default the joint in contact (the region above
+    the home one). Gravity and thrust are off unless asked for.
     """
     if speed < 0.0:
         raise ValueError(f"speed must be >= 0 m/s, got {speed}")
     lay = model.layout
     _refuse_rigid(model)
-    k_joint = model.case.joint.stiffness if joint_stiffness is None else float(joint_stiffness)
-    if k_joint < 0.0:
-        raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
+    k_joint, dashpot = joint_state(model, joint_stiffness, joint_region)
     arrays = at_ignition(model.arrays)._replace(
-        joint_stiffness=k_joint,
-        joint_half_width=0.0,
+        joint_law=linear_table(k_joint, dashpot),
         joint_offset=0.0,
-        # the contact dashpot acts on a stop only: not on the slack joint
-        joint_contact_damping=model.arrays.joint_contact_damping if k_joint > 0.0 else 0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
         wind_on=0.0,  # about straight flight through still air

@@ -208,15 +208,15 @@ def plot_lift_distribution(case, path: str | Path) -> Path:
 
 def plot_spring_law(stiffness: float, freeplay_total_deg: dict[str, float], path) -> Path:
     """Joint moment versus joint angle for several dead-band widths (the paper's Fig. 4)."""
-    from slenderflight.joints import joint_moment
+    from slenderflight.joints.piecewise import freeplay
 
     widest = max(freeplay_total_deg.values())
     angle_deg = np.linspace(-(widest + 1.0), widest + 1.0, 801)
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, width in freeplay_total_deg.items():
         half = np.radians(width) / 2.0
-        moment = [joint_moment(float(a), half, stiffness) for a in np.radians(angle_deg)]
-        ax.plot(angle_deg, np.asarray(moment) / 1e3, label=label)
+        moment = freeplay(stiffness, half).moment(np.radians(angle_deg))
+        ax.plot(angle_deg, moment / 1e3, label=label)
     ax.set_xlabel("joint angle theta2 - theta1 [deg]")
     ax.set_ylabel("spring moment [kN m]")
     ax.set_title(f"joint law, K = {stiffness:.3g} N m/rad")

@@ -26,7 +26,7 @@ from numba import njit
 from slenderflight.assembly import Model
 from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.io import case_to_toml
-from slenderflight.joints import joint_moment, region_name
+from slenderflight.joints import contact_moment, joint_moment, region_name
 from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -95,7 +95,8 @@ class Trajectory:
         ends = [t for t, _ in changes[1:]] + [float(self.t[-1])]
         out = {"lower": 0.0, "slack": 0.0, "upper": 0.0}
         for (start, region), end in zip(changes, ends, strict=True):
-            out[region_name(region)] += max(0.0, end - max(start, t_from))
+            name = region_name(region)
+            out[name] = out.get(name, 0.0) + max(0.0, end - max(start, t_from))
         return out
 
     def derived(self) -> dict[str, np.ndarray]:
@@ -118,11 +119,10 @@ class Trajectory:
         out = {
             "joint_angle": y[:, 3] - y[:, 2],
             "joint_rate": y[:, nd + 3] - y[:, nd + 2],
-            "joint_moment": _joint_moments(delta, p.joint_half_width, p.joint_stiffness)
-            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2])
-            + p.joint_contact_damping
-            * (y[:, nd + 3] - y[:, nd + 2])
-            * ((np.asarray(self.region) != 0) | (p.joint_half_width == 0.0)),
+            "joint_moment": _joint_moments(
+                delta, y[:, nd + 3] - y[:, nd + 2], np.asarray(self.region, np.int64), p.joint_law
+            )
+            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2]),
             "speed": np.hypot(y[:, nd], y[:, nd + 1]),
             "altitude": y[:, 1],
             "flight_path_angle": np.arctan2(y[:, nd + 1], y[:, nd]),
@@ -326,10 +326,11 @@ class Trajectory:
 
 
 @njit(cache=True)
-def _joint_moments(delta, half_width, stiffness):
+def _joint_moments(delta, rate, regions, law):
+    """The spring's moment and the contact damping's, in each sample's region."""
     out = np.empty(delta.size)
     for i in range(delta.size):
-        out[i] = joint_moment(delta[i], half_width, stiffness)
+        out[i] = joint_moment(delta[i], law) + contact_moment(delta[i], rate[i], law, regions[i])
     return out
 
 

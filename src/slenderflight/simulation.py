@@ -200,7 +200,7 @@ def simulate(
     del rows, run.rows
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
-    regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_half_width)
+    regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_law)
     return Trajectory(
         model=model,
         t=t_all,
@@ -402,7 +402,7 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
     burn, t_max = model.burn_time, opts.max_time
     while not run.budget_spent(interrupted):
         t_bound = burn if (run.thrust_on and burn < t_max) else t_max
-        watch = boundaries(run.region, model.arrays.joint_half_width)
+        watch = boundaries(run.region, model.arrays.joint_law)
         try:
             seg = segment(
                 model,
@@ -517,4 +517,4 @@ def _deflection_and_rate(y: np.ndarray, nd: int, p):
 
 
 def _region(y: np.ndarray, nd: int, p) -> int:
-    return region_of(*_deflection_and_rate(y, nd, p), p.joint_half_width)
+    return region_of(*_deflection_and_rate(y, nd, p), p.joint_law)

@@ -35,6 +35,7 @@ class EigenSweep:
     state_names: tuple[str, ...]
     labels: tuple[str, ...]
     joint_stiffness: float
+    joint_region: int | None = None  # the joint law's region linearised, if one was named
 
     @property
     def frequencies(self) -> np.ndarray:
@@ -148,6 +149,7 @@ def eigen_sweep(
     speeds,
     *,
     joint_stiffness: float | None = None,
+    joint_region: int | None = None,
     gravity: bool = False,
     thrust: bool = False,
 ) -> EigenSweep:
@@ -157,7 +159,12 @@ def eigen_sweep(
         raise ValueError("speeds must be a non-empty, strictly increasing 1-D sequence")
     if speeds[0] < 0:
         raise ValueError(f"speeds must be >= 0 m/s, got {speeds[0]}")
-    kw = {"joint_stiffness": joint_stiffness, "gravity": gravity, "thrust": thrust}
+    kw = {
+        "joint_stiffness": joint_stiffness,
+        "joint_region": joint_region,
+        "gravity": gravity,
+        "thrust": thrust,
+    }
     # sweep on U > 0 only so that all speeds share one state set; U = 0 is nudged up
     grid = np.where(speeds == 0.0, min(1e-3, 0.5 * speeds[1]) if speeds.size > 1 else 1e-3, speeds)
     systems = [linearize(model, u, **kw) for u in grid]
@@ -187,6 +194,7 @@ def eigen_sweep(
         state_names=names,
         labels=labels,
         joint_stiffness=systems[0].joint_stiffness,
+        joint_region=joint_region,
     )
 
 
@@ -198,7 +206,10 @@ def _signed_det(matrix: np.ndarray) -> float:
 
 def critical_speeds(model: Model, sweep: EigenSweep, *, gravity=False, thrust=False):
     """Divergence and flutter onsets within the sweep's range, refined to 0.01 m/s."""
-    kw = {"joint_stiffness": sweep.joint_stiffness, "gravity": gravity, "thrust": thrust}
+    if sweep.joint_region is not None:
+        kw = {"joint_region": sweep.joint_region, "gravity": gravity, "thrust": thrust}
+    else:
+        kw = {"joint_stiffness": sweep.joint_stiffness, "gravity": gravity, "thrust": thrust}
     return locate_critical(sweep, lambda s: linearize(model, s, **kw).matrix)
 
 
@@ -245,11 +256,23 @@ def locate_critical(sweep: EigenSweep, matrix_at) -> tuple[CriticalSpeed, ...]:
 
 
 def stability(
-    model: Model, speeds, *, joint_stiffness: float | None = None, gravity=False, thrust=False
+    model: Model,
+    speeds,
+    *,
+    joint_stiffness: float | None = None,
+    joint_region: int | None = None,
+    gravity=False,
+    thrust=False,
 ) -> StabilityResult:
-    """Sweep plus critical speeds for one joint stiffness."""
+    """Sweep plus critical speeds for one joint stiffness or one region of the joint's law
+    (see :func:`slenderflight.linearize.linearize`)."""
     sweep = eigen_sweep(
-        model, speeds, joint_stiffness=joint_stiffness, gravity=gravity, thrust=thrust
+        model,
+        speeds,
+        joint_stiffness=joint_stiffness,
+        joint_region=joint_region,
+        gravity=gravity,
+        thrust=thrust,
     )
     return StabilityResult(sweep, critical_speeds(model, sweep, gravity=gravity, thrust=thrust))
 

@@ -30,7 +30,8 @@ def spectral_radius(model: sf.Model) -> float:
     p = model.arrays
     y0 = initial_state(model)
     contact = y0.copy()
-    contact[3] = contact[2] + p.joint_offset + 1.01 * p.joint_half_width + 1e-9
+    half_width = model.case.joint.half_width_rad
+    contact[3] = contact[2] + p.joint_offset + 1.01 * half_width + 1e-9
     radius = 0.0
     for y in (y0, contact):
         f0 = rhs(0.0, y, 1.0, p)

@@ -7,7 +7,8 @@ import pytest
 
 import slenderflight as sf
 from slenderflight.cli import main
-from slenderflight.joint import region_of, regions_of
+from slenderflight.joints import region_of, regions_of
+from slenderflight.joints.piecewise import PiecewiseLinear, freeplay
 from slenderflight.paper_case import paper_case_dict
 
 from conftest import make_model
@@ -97,16 +98,26 @@ def test_example_with_bad_mode_count_exits_2(tmp_path, capsys):
     assert "n_modes" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("half_width", [0.0, 1e-3])
-def test_regions_of_arrays_decide_like_one_state(half_width):
+@pytest.mark.parametrize(
+    "law",
+    [
+        freeplay(6e5, 0.0),
+        freeplay(6e5, 1e-3),
+        PiecewiseLinear((-2e-3, -1e-3, 5e-4, 2e-3), (9e5, 3e5, 0.0, 1e5, 7e5), preload=5.0),
+    ],
+    ids=["linear", "freeplay", "four-breakpoints"],
+)
+def test_regions_of_arrays_decide_like_one_state(law):
     """The vectorised region classification makes the scalar one's decisions, on the
-    boundaries (where the rate decides) and off them."""
+    breakpoints (where the rate decides) and off them."""
     rng = np.random.default_rng(7)
-    h = half_width
-    delta = np.concatenate([rng.uniform(-3e-3, 3e-3, 200), [h, -h, h, -h, h, -h, 0.0]])
-    rate = np.concatenate([rng.normal(size=200), [1.0, 1.0, -1.0, -1.0, 0.0, 0.0, 0.0]])
-    expected = [region_of(d, r, h) for d, r in zip(delta, rate, strict=True)]
-    np.testing.assert_array_equal(regions_of(delta, rate, h), expected)
+    table = law.table()
+    on = [b for b in law.breakpoints for _ in range(3)] + [0.0]
+    delta = np.concatenate([rng.uniform(-3e-3, 3e-3, 200), on])
+    rate = np.concatenate([rng.normal(size=200), [1.0, -1.0, 0.0] * len(law.breakpoints), [0.0]])
+    expected = [region_of(d, r, table) for d, r in zip(delta, rate, strict=True)]
+    np.testing.assert_array_equal(regions_of(delta, rate, table), expected)
+    assert set(expected) <= set(law.codes())
 
 
 @pytest.mark.parametrize(

@@ -275,7 +275,7 @@ def test_max_joint_moment_against_the_law_by_hand(damping):
     assert traj.n_switches > 4
     p = traj.model.arrays
     nd = traj.model.layout.n_dof
-    h, k = p.joint_half_width, p.joint_stiffness
+    h, k = traj.model.case.joint.half_width_rad, traj.model.case.joint.stiffness
     assert h == pytest.approx(math.radians(0.1))
     delta = traj.y[:, 3] - traj.y[:, 2] - p.joint_offset
     rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]

@@ -127,7 +127,8 @@ def test_every_sample_lies_in_the_region_its_segment_held():
     regions = np.array([c[1] for c in contacts])
     at = np.searchsorted(times, traj.t, side="right") - 1
     held = np.where(at >= 0, regions[np.maximum(at, 0)], traj.region[0])
-    clear = np.abs(np.abs(delta) - p.joint_half_width) > 1e-9 * p.joint_half_width
+    h = case.joint.half_width_rad
+    clear = np.abs(np.abs(delta) - h) > 1e-9 * h
     assert np.array_equal(held[clear], traj.region[clear])
 
 

@@ -66,7 +66,7 @@ def test_switching_matches_fine_fixed_step():
     assert np.abs(joint_ours - joint_ref).max() < 1e-7
     np.testing.assert_allclose(ours[:, :2], ref[:, :2], rtol=1e-9)
     # every located switch sits on a boundary delta = +-h
-    h = model.arrays.joint_half_width
+    h = model.case.joint.half_width_rad
     for event in traj.events:
         if event.kind == "contact":
             row = traj.y[np.searchsorted(traj.t, event.t)]
@@ -74,6 +74,46 @@ def test_switching_matches_fine_fixed_step():
     # the reference crosses the boundaries as often (counted between its samples)
     region = np.sign(np.where(np.abs(joint_ref) > h, joint_ref, 0.0))
     assert np.count_nonzero(np.diff(region)) <= traj.n_switches
+
+
+def test_piecewise_switching_matches_fine_fixed_step():
+    """An asymmetric, bilinear, preloaded law (breakpoints -0.6 and +0.3 deg, stiffnesses
+    8e5 / 2e4 / 3e5 N m/rad, 40 N m preload) on rigid sections with aerodynamics: the
+    joint moves through all three regions; its angle agrees with RK4 (h = 2 us, no event
+    handling, exact law) to 1e-7 rad, and every located switch lies on its breakpoint."""
+    breaks = (-0.6, 0.3)
+    model = make_model(
+        0,
+        joint={
+            "law": "piecewise-linear",
+            "stiffness": None,
+            "freeplay_total_deg": 0.0,
+            "breakpoints_deg": list(breaks),
+            "stiffnesses": [8e5, 2e4, 3e5],
+            "preload": 40.0,
+        },
+        thrust={"force": 0.0},
+        initial={
+            "speed": 400.0,
+            "launch_angle_deg": 45.0,
+            "joint_angle_deg": -0.8,
+            "pitch_rate": 0.3,
+        },
+    )
+    t_end, dt, every = 0.6, 2e-6, 5000
+    traj = sf.simulate(model, rtol=1e-11, atol=1e-12, max_time=t_end, sample_rate=100.0)
+    assert set(np.asarray(traj.region).tolist()) == {-1, 0, 1}
+    assert traj.n_switches >= 3, traj.n_switches
+    ref = _rk4(initial_state(model), t_end, dt, 0.0, model.arrays, every)
+    on_grid = np.isin(np.round(traj.t, 9), np.round(np.arange(ref.shape[0]) * dt * every, 9))
+    ours = traj.y[on_grid]
+    assert ours.shape == ref.shape
+    assert np.abs((ours[:, 3] - ours[:, 2]) - (ref[:, 3] - ref[:, 2])).max() < 1e-7
+    levels = np.radians(breaks)
+    for event in traj.events:
+        if event.kind == "contact":
+            row = traj.y[np.searchsorted(traj.t, event.t)]
+            assert np.abs(levels - (row[3] - row[2])).min() < 1e-10
 
 
 def _switches(traj: sf.Trajectory) -> tuple[np.ndarray, np.ndarray]:

@@ -35,7 +35,7 @@ from conftest import make_model, structural_frequencies
 def test_complex_step_matches_finite_differences():
     """The complex-step Jacobian agrees with a Richardson-extrapolated central difference."""
     model = make_model(2, joint={"freeplay_total_deg": 0.0})
-    arrays = model.arrays._replace(joint_half_width=0.0, gravity=0.0)
+    arrays = model.arrays._replace(gravity=0.0)  # a linear spring: no dead band
     y0 = reference_state(model, 900.0)
     exact = full_jacobian(arrays, y0)
     n = y0.size
@@ -83,7 +83,7 @@ def _closed_form_rigid(model: sf.Model) -> list[float]:
     m1, m2 = a.lift_moment
     j1, j2 = a.lift_inertia
     g1, g2 = a.first_moment
-    k = a.joint_stiffness
+    k = model.case.joint.stiffness
     q = 0.5 * model.case.aerodynamics.density * a.reference_area
     beta = [a.mass.sum() - q * (m1 - m2), -g1 + q * j1, g2 + q * j2]
 

@@ -68,7 +68,7 @@ def restart_step(span):
 def joint_region(y, p):
     """The joint region of state ``y`` (deflection from the neutral angle and its rate)."""
     nd = y.size // 2
-    return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_half_width)
+    return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_law)
 
 
 @njit(cache=True)
@@ -135,7 +135,7 @@ def fly(
     this call handed to Radau after a trial.
     """
     offset = p.joint_offset
-    half_width = p.joint_half_width
+    law = p.joint_law
     levels = np.empty(2)
     directions = np.empty(2)
     nexts = np.empty(2, dtype=np.int64)
@@ -157,7 +157,7 @@ def fly(
             h_out = first_step
             break
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
-        n_watch = watch_into(region, half_width, levels, directions, nexts)
+        n_watch = watch_into(region, law, levels, directions, nexts)
         implicit = method == RADAU or (method == AUTO and (mode == TRIAL or mode == IMPLICIT))
         args = (
             t,

@@ -1,18 +1,31 @@
-"""The joint law: a rotational spring with a symmetric freeplay dead band (paper Fig. 4).
+"""The compiled joint law: a continuous piecewise-linear spring and its contact damping.
 
-With ``delta = theta2 - theta1 - offset`` and half-width ``h`` the law is piecewise linear::
+With ``delta = theta2 - theta1 - offset`` and breakpoints ``b_0 < b_1 < ... < b_{m-1}`` the
+deflection axis falls into ``m + 1`` regions; in region ``i`` (between ``b_{i-1}`` and
+``b_i``) the spring's moment is linear::
 
-    lower contact (-1):  M = K (delta + h)      for delta < -h
-    slack          (0):  M = 0                  for |delta| <= h
-    upper contact (+1):  M = K (delta - h)      for delta > h
+    M = M_ref[i] + k_i (delta - x_ref[i])
 
-``M`` is the elastic moment of the spring: it acts as ``+M`` on the aft section's pitch
-equation and ``-M`` on the forward one. ``h = 0`` is a linear spring. The moment is
-continuous and its slope jumps at ``delta = +-h``; the integrator ends a segment at each of
-those kinks (an event) and restarts there, so that every step sees one linear law.
-Within a segment the right-hand side holds the segment's region (``joint_moment(...,
-region)``), so no step integrates across the kink. This module is the one place that knows
-the law; swapping it changes nothing else.
+continuous at every breakpoint, its slope jumping there. The region holding ``delta = 0``
+is the home region (code 0, "slack" for a dead band); the others are numbered outwards,
+``-1, -2, ...`` below it and ``+1, +2, ...`` above. The paper's freeplay spring is the law
+with breakpoints ``-h, +h`` and slopes ``K, 0, K`` (codes -1 lower, 0 slack, +1 upper); a
+linear spring has no breakpoint; bilinear, preloaded and asymmetric springs are other tables
+(:mod:`slenderflight.joints.piecewise` builds them).
+
+``M`` acts ``+M`` on the forward section's pitch equation and ``-M`` on the aft one. The
+integrator ends a segment at each breakpoint (an event) and restarts there, so every step
+sees one linear law: within a segment the right-hand side holds the segment's region
+(``joint_moment(..., region)``), continued smoothly past the boundary that ends it.
+
+Outside the home region a contact damping acts, per region: a dashpot ``c_i * rate``, and a
+Hunt-Crossley term ``lambda_i * p * rate`` with ``p`` the penetration past the home region's
+edge, so that its moment starts from zero at the contact's start. Both are zero in the home
+region, except for a linear spring, whose one region is always in contact.
+
+Everything is read from one table (rows ``BREAKS`` ... ``HUNT``, ``m + 1`` columns) built by
+:func:`slenderflight.joints.piecewise.PiecewiseLinear.table`; its last ``BREAKS`` column
+holds the home region's index. This module is the one place that evaluates the law.
 """
 
 from __future__ import annotations
@@ -22,119 +35,121 @@ from numba import njit
 
 LOWER, SLACK, UPPER = -1, 0, 1
 #: the law as a function of the deflection alone (no region held): linearisation, energy
-EXACT = 2
+EXACT = 1 << 20
+#: rows of the law table
+BREAKS, SLOPE, X_REF, M_REF, E_REF, DASHPOT, HUNT = range(7)
+N_ROWS = 7
 
 
 @njit(cache=True)
-def joint_moment(delta, half_width, stiffness, region=EXACT):
+def home_index(law):
+    """Index of the home region (code 0) among the table's columns."""
+    return int(law[BREAKS, law.shape[1] - 1])
+
+
+@njit(cache=True)
+def _column(delta, law, region):
+    """Column of the region ``region`` holds, or (EXACT) of the region ``delta`` is in; on
+    a breakpoint, the region above it."""
+    if region != EXACT:
+        return region + home_index(law)
+    i = 0
+    n_breaks = law.shape[1] - 1
+    while i < n_breaks and delta.real >= law[BREAKS, i]:
+        i += 1
+    return i
+
+
+@njit(cache=True)
+def joint_moment(delta, law, region=EXACT):
     """Spring moment ``M`` [N m] for joint deflection ``delta`` [rad] (real or complex; the
     region is decided by the real part).
 
-    ``region`` (LOWER, SLACK or UPPER) holds that region's linear law whatever ``delta`` is:
-    the law a segment of the flight integrates, continued smoothly past the boundary that
-    ends the segment, so that the step that crosses it integrates a smooth right-hand side
-    (its error estimate and continuous extension stay valid up to the crossing, where the
-    law changes and the moment is continuous). ``EXACT`` (the default) takes the region
-    from ``delta``. A linear spring (``half_width == 0``) has one law.
+    ``region`` holds that region's linear law whatever ``delta`` is: the law a segment of
+    the flight integrates, continued smoothly past the boundary that ends the segment, so
+    that the step that crosses it integrates a smooth right-hand side (its error estimate
+    and continuous extension stay valid up to the crossing, where the law changes and the
+    moment is continuous). ``EXACT`` (the default) takes the region from ``delta``.
     """
-    if region != EXACT and half_width > 0.0:
-        if region == UPPER:
-            return stiffness * (delta - half_width)
-        if region == LOWER:
-            return stiffness * (delta + half_width)
-        return 0.0 * delta
-    # closed comparisons: on a boundary both sides give 0, and a linear spring (h = 0) keeps
-    # its slope K at delta = 0, which the complex-step linearisation differentiates
-    if delta.real >= half_width:
-        return stiffness * (delta - half_width)
-    if delta.real <= -half_width:
-        return stiffness * (delta + half_width)
-    return 0.0 * delta
+    i = _column(delta, law, region)
+    return law[M_REF, i] + law[SLOPE, i] * (delta - law[X_REF, i])
 
 
 @njit(cache=True)
-def contact_moment(delta, rate, half_width, damping, region=EXACT):
-    """The contact dashpot's moment ``damping * rate`` [N m] while the joint is on a stop
-    (``region`` LOWER or UPPER, or with EXACT ``|delta| > half_width``), 0 in the dead
-    band; a linear spring (``half_width == 0``) is always in contact. Like the spring's,
-    it acts ``+M`` on the aft section and ``-M`` on the forward one. It jumps at a contact's
-    start and end, where the flight restarts (the switching events), so every step sees a
-    smooth law."""
-    if damping == 0.0:
-        return 0.0 * rate
-    if half_width == 0.0:
-        return damping * rate
-    if region == EXACT:
-        if delta.real > half_width or delta.real < -half_width:
-            return damping * rate
-        return 0.0 * rate
-    if region == SLACK:
-        return 0.0 * rate
-    return damping * rate
+def contact_moment(delta, rate, law, region=EXACT):
+    """The contact damping's moment [N m] (``region`` as in :func:`joint_moment`): the
+    region's dashpot ``c * rate`` plus its Hunt-Crossley term ``lambda * p * rate``, ``p``
+    the penetration past the home region's edge. Like the spring's, it acts ``+M`` on the
+    forward section. It jumps (a dashpot) or bends (Hunt-Crossley) at a contact's start and
+    end, where the flight restarts, so every step sees a smooth law."""
+    i = _column(delta, law, region)
+    out = law[DASHPOT, i] * rate
+    hunt = law[HUNT, i]
+    if hunt != 0.0:
+        home = home_index(law)
+        if i > home:
+            out = out + hunt * (delta - law[BREAKS, home]) * rate
+        elif i < home:
+            out = out + hunt * (law[BREAKS, home - 1] - delta) * rate
+    return out
 
 
 @njit(cache=True)
-def joint_energy(delta, half_width, stiffness):
-    """Strain energy of the spring [J] (0 without a spring: a rigid joint)."""
-    if stiffness == 0.0:
-        return 0.0 * delta
-    m = joint_moment(delta, half_width, stiffness)
-    return 0.5 * m * m / stiffness
+def joint_energy(delta, law):
+    """Strain energy of the spring [J], ``int_0^delta M``, 0 at ``delta = 0``."""
+    i = _column(delta, law, EXACT)
+    d = delta - law[X_REF, i]
+    return law[E_REF, i] + law[M_REF, i] * d + 0.5 * law[SLOPE, i] * d * d
 
 
 @njit(cache=True)
-def region_of(delta, delta_rate, half_width):
-    """Contact region of a state; on a boundary the rate says which side it is entering.
-
-    A linear spring (``half_width == 0``) is reported as region 0 throughout.
-    """
-    if half_width == 0.0:
-        return SLACK
-    if delta == half_width:
-        return SLACK if delta_rate < 0.0 else UPPER
-    if delta == -half_width:
-        return SLACK if delta_rate > 0.0 else LOWER
-    if delta > half_width:
-        return UPPER
-    if delta < -half_width:
-        return LOWER
-    return SLACK
+def region_of(delta, delta_rate, law):
+    """Region code of a state; on a breakpoint the rate says which side it is entering (at
+    rest on it: the side away from the home region, the contact side)."""
+    n_breaks = law.shape[1] - 1
+    home = home_index(law)
+    i = 0
+    while i < n_breaks and delta > law[BREAKS, i]:
+        i += 1
+    if i < n_breaks and delta == law[BREAKS, i]:
+        if delta_rate > 0.0 or (delta_rate == 0.0 and i >= home):
+            i += 1
+    return i - home
 
 
-def regions_of(delta: np.ndarray, delta_rate: np.ndarray, half_width: float) -> np.ndarray:
+def regions_of(delta: np.ndarray, delta_rate: np.ndarray, law: np.ndarray) -> np.ndarray:
     """:func:`region_of` over arrays of states (one NumPy pass; the same decisions)."""
     delta = np.asarray(delta, dtype=float)
     delta_rate = np.asarray(delta_rate, dtype=float)
-    region = np.full(delta.shape, SLACK, dtype=np.int64)
-    if half_width == 0.0:
-        return region
-    region[delta > half_width] = UPPER
-    region[delta < -half_width] = LOWER
-    # on a boundary: the contact side unless the rate points into the dead band
-    region[(delta == half_width) & ~(delta_rate < 0.0)] = UPPER
-    region[(delta == -half_width) & ~(delta_rate > 0.0)] = LOWER
-    return region
+    breaks = law[BREAKS, :-1]
+    home = int(law[BREAKS, -1])
+    i = np.searchsorted(breaks, delta, side="left")
+    on = np.zeros(delta.shape, dtype=bool)
+    inside = i < breaks.size
+    on[inside] = delta[inside] == breaks[i[inside]]
+    up = on & ((delta_rate > 0.0) | ((delta_rate == 0.0) & (i >= home)))
+    return (i + up - home).astype(np.int64)
 
 
 @njit(cache=True)
-def watch_into(region, half_width, levels, directions, nexts):
+def watch_into(region, law, levels, directions, nexts):
     """The region boundaries to watch from ``region``, written into ``levels`` (the
     deflection at the boundary), ``directions`` (+1 when ``delta`` increases through it)
-    and ``nexts`` (the region entered); returns how many (0, 1 or 2)."""
-    if half_width == 0.0:
-        return 0
-    if region == SLACK:
-        levels[0], directions[0], nexts[0] = half_width, 1.0, UPPER
-        levels[1], directions[1], nexts[1] = -half_width, -1.0, LOWER
-        return 2
-    if region == UPPER:
-        levels[0], directions[0], nexts[0] = half_width, -1.0, SLACK
-    else:
-        levels[0], directions[0], nexts[0] = -half_width, 1.0, SLACK
-    return 1
+    and ``nexts`` (the region entered), the upper one first; returns how many (0, 1 or
+    2)."""
+    n_breaks = law.shape[1] - 1
+    i = region + home_index(law)
+    count = 0
+    if i < n_breaks:
+        levels[count], directions[count], nexts[count] = law[BREAKS, i], 1.0, region + 1
+        count += 1
+    if i > 0:
+        levels[count], directions[count], nexts[count] = law[BREAKS, i - 1], -1.0, region - 1
+        count += 1
+    return count
 
 
-def boundaries(region: int, half_width: float) -> list[tuple[float, int, int]]:
+def boundaries(region: int, law: np.ndarray) -> list[tuple[float, int, int]]:
     """Region boundaries to watch: ``(delta_at_boundary, crossing_direction, next_region)``
     (the rule of :func:`watch_into`, as a list).
 
@@ -142,10 +157,15 @@ def boundaries(region: int, half_width: float) -> list[tuple[float, int, int]]:
     """
     levels, directions = np.empty(2), np.empty(2)
     nexts = np.empty(2, dtype=np.int64)
-    count = watch_into(region, half_width, levels, directions, nexts)
+    count = watch_into(int(region), law, levels, directions, nexts)
     return [(float(levels[i]), int(directions[i]), int(nexts[i])) for i in range(count)]
 
 
 def region_name(region: int) -> str:
-    """Readable name of a region."""
-    return {LOWER: "lower", SLACK: "slack", UPPER: "upper"}[int(region)]
+    """Readable name of a region: 'slack' (the home region), 'lower' and 'upper' next to it,
+    'lower2', 'upper2' ... beyond."""
+    region = int(region)
+    if region == 0:
+        return "slack"
+    side = "upper" if region > 0 else "lower"
+    return side if abs(region) == 1 else f"{side}{abs(region)}"

@@ -1,0 +1,191 @@
+"""Piecewise-linear joint laws as data: breakpoints, slopes, preload, contact damping.
+
+:class:`PiecewiseLinear` is the law the case asks for, in SI; :meth:`PiecewiseLinear.table`
+packs it into the table the compiled law (:mod:`slenderflight.joints.law`) reads, and
+:meth:`PiecewiseLinear.tangent_states` lists the linear laws a linearisation can take (one
+per distinct region: the law's bounds). :func:`law_of` reads a validated case's joint.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from slenderflight.joints.law import (
+    BREAKS,
+    DASHPOT,
+    E_REF,
+    HUNT,
+    M_REF,
+    N_ROWS,
+    SLOPE,
+    X_REF,
+    region_name,
+)
+
+#: contact damping kinds
+DASHPOT_CONTACT, HUNT_CROSSLEY = "dashpot", "hunt-crossley"
+
+
+@dataclass(frozen=True)
+class PiecewiseLinear:
+    """A continuous piecewise-linear spring ``M(delta)`` with contact damping.
+
+    ``breakpoints`` [rad] strictly increasing; ``stiffnesses`` [N m/rad] one per region
+    (``len(breakpoints) + 1``); ``preload`` [N m] the moment at ``delta = 0``. The home
+    region is the one holding ``delta = 0`` (on a breakpoint: the region above it). Outside
+    the home region the contact damping acts: ``contact_damping`` per region (a dashpot
+    [N m s/rad], or with ``contact = "hunt-crossley"`` the coefficient ``lambda`` of
+    ``lambda p rate`` [N m s/rad^2], ``p`` the penetration past the home region's edge).
+    """
+
+    breakpoints: tuple[float, ...]
+    stiffnesses: tuple[float, ...]
+    preload: float = 0.0
+    contact: str = DASHPOT_CONTACT
+    contact_damping: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        if len(self.stiffnesses) != len(self.breakpoints) + 1:
+            raise ValueError("a piecewise-linear law needs one stiffness per region")
+        if any(b1 <= b0 for b0, b1 in zip(self.breakpoints, self.breakpoints[1:], strict=False)):
+            raise ValueError("breakpoints must increase strictly")
+        if self.contact not in (DASHPOT_CONTACT, HUNT_CROSSLEY):
+            raise ValueError(f"contact must be {DASHPOT_CONTACT!r} or {HUNT_CROSSLEY!r}")
+        if self.contact_damping is not None and len(self.contact_damping) != self.n_regions:
+            raise ValueError("contact_damping needs one value per region")
+
+    @property
+    def n_regions(self) -> int:
+        return len(self.stiffnesses)
+
+    @property
+    def home(self) -> int:
+        """Index of the home region (code 0)."""
+        return int(np.searchsorted(self.breakpoints, 0.0, side="right"))
+
+    def codes(self) -> range:
+        """The region codes, lowest first."""
+        return range(-self.home, self.n_regions - self.home)
+
+    def with_contact_damping(self, damping) -> PiecewiseLinear:
+        """The law with ``damping`` per region (the home region's is ignored unless the law
+        has one region)."""
+        return PiecewiseLinear(
+            self.breakpoints, self.stiffnesses, self.preload, self.contact, tuple(damping)
+        )
+
+    def table(self) -> np.ndarray:
+        """The compiled law's table (rows of :mod:`slenderflight.joints.law`)."""
+        n = self.n_regions
+        home = self.home
+        k = np.asarray(self.stiffnesses, dtype=float)
+        b = np.asarray(self.breakpoints, dtype=float)
+        table = np.zeros((N_ROWS, n))
+        table[BREAKS, : n - 1] = b
+        table[BREAKS, n - 1] = home
+        table[SLOPE] = k
+        # each region's reference point is its edge nearer the home region (0 for home),
+        # where its moment and energy are carried over from the region inside it
+        table[M_REF, home] = self.preload
+        for i in range(home + 1, n):
+            x0 = table[X_REF, i - 1]
+            table[X_REF, i] = b[i - 1]
+            d = b[i - 1] - x0
+            table[M_REF, i] = table[M_REF, i - 1] + k[i - 1] * d
+            table[E_REF, i] = table[E_REF, i - 1] + table[M_REF, i - 1] * d + 0.5 * k[i - 1] * d * d
+        for i in range(home - 1, -1, -1):
+            x0 = table[X_REF, i + 1]
+            table[X_REF, i] = b[i]
+            d = b[i] - x0
+            table[M_REF, i] = table[M_REF, i + 1] + k[i + 1] * d
+            table[E_REF, i] = table[E_REF, i + 1] + table[M_REF, i + 1] * d + 0.5 * k[i + 1] * d * d
+        damping = np.zeros(n) if self.contact_damping is None else np.array(self.contact_damping)
+        if n > 1:
+            damping[home] = 0.0
+        table[HUNT if self.contact == HUNT_CROSSLEY else DASHPOT] = damping
+        return table
+
+    def tangent_states(self) -> dict[str, int]:
+        """The law's bounds for a linearisation: a name for each distinct linear law
+        (stiffness and contact dashpot) and the region code that has it, outermost regions
+        merged where equal ("contact" for equal lower and upper stops)."""
+        damping = self.table()[DASHPOT]
+        groups: dict[tuple[float, float], list[int]] = {}
+        for i, code in enumerate(self.codes()):
+            groups.setdefault((self.stiffnesses[i], float(damping[i])), []).append(code)
+        states = {}
+        for codes in groups.values():
+            nonzero = [c for c in codes if c != 0]
+            if 0 in codes:
+                name = "slack" if self.stiffnesses[self.home] == 0.0 else "band"
+                if self.n_regions == 1:
+                    name = "contact"
+            elif set(nonzero) >= {-1, 1} and len(nonzero) == 2:
+                name = "contact"
+            else:
+                name = "/".join(region_name(c) for c in nonzero)
+            states[name] = min(codes, key=lambda c: (abs(c) != 1, abs(c), -c))
+        # the contact (stiff) states first, as the paper reports them
+        return dict(sorted(states.items(), key=lambda kv: kv[0] in ("slack", "band")))
+
+    def moment(self, delta) -> np.ndarray:
+        """``M(delta)`` [N m] over an array (Python; plots and tests)."""
+        from slenderflight.joints.law import joint_moment
+
+        table = self.table()
+        return np.array([joint_moment(float(d), table) for d in np.ravel(delta)]).reshape(
+            np.shape(delta)
+        )
+
+
+def freeplay(stiffness: float, half_width: float, inner_stiffness: float = 0.0):
+    """The paper's dead band (``inner_stiffness = 0``) or a bilinear spring: ``stiffness``
+    beyond ``+-half_width``, ``inner_stiffness`` inside; a linear spring for ``half_width =
+    0``."""
+    if half_width == 0.0:
+        return PiecewiseLinear((), (float(stiffness),))
+    k = float(stiffness)
+    return PiecewiseLinear((-half_width, half_width), (k, float(inner_stiffness), k))
+
+
+def law_of(joint) -> PiecewiseLinear:
+    """The piecewise-linear law of a validated :class:`slenderflight.case.Joint` (without
+    the restitution's dashpot, which needs the vehicle: see
+    :func:`slenderflight.assembly.assemble`)."""
+    if joint.rigid:
+        return PiecewiseLinear((), (0.0,))
+    if joint.law == "piecewise-linear":
+        law = PiecewiseLinear(
+            tuple(math.radians(b) for b in joint.breakpoints_deg),
+            tuple(float(k) for k in joint.stiffnesses),
+            float(joint.preload),
+            joint.contact,
+        )
+    else:
+        law = freeplay(joint.stiffness, joint.half_width_rad, joint.inner_stiffness)
+        law = PiecewiseLinear(law.breakpoints, law.stiffnesses, 0.0, joint.contact)
+    return law.with_contact_damping([float(joint.contact_damping)] * law.n_regions)
+
+
+def linear_table(stiffness: float, dashpot: float = 0.0) -> np.ndarray:
+    """The table of a linear spring ``stiffness`` with a dashpot ``dashpot`` (a linearised
+    joint)."""
+    return PiecewiseLinear((), (float(stiffness),)).with_contact_damping([dashpot]).table()
+
+
+def default_region(table: np.ndarray) -> int:
+    """The region a linearisation takes by default: the one above the home region (the
+    joint on its upper stop, "in contact"), or the home region of a linear spring."""
+    return 1 if table.shape[1] > int(table[BREAKS, -1]) + 1 else 0
+
+
+def tangent(table: np.ndarray, region: int) -> tuple[float, float]:
+    """``(stiffness, dashpot)`` of region ``region``'s linear law: its slope and its
+    contact dashpot (a Hunt-Crossley term is zero at the stop's edge, so it adds none)."""
+    i = int(region) + int(table[BREAKS, -1])
+    if not 0 <= i < table.shape[1]:
+        raise ValueError(f"the joint law has no region {region}")
+    return float(table[SLOPE, i]), float(table[DASHPOT, i])
