@@ -102,6 +102,7 @@ class ModelArrays(NamedTuple):
     aero_on: float
     joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
     joint_law: np.ndarray  # (7, regions) the piecewise-linear law (joints.law's rows)
+    joint_slip: np.ndarray  # (4,) its slider: friction M_c, M_s; hysteresis k_h, M_y
     joint_offset: float
     joint_damping: float
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
@@ -478,6 +479,7 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         joint_rigid=1.0 if case.joint.rigid else 0.0,
         # a rigid joint: no spring and no breakpoint (its deflection stays 0)
         joint_law=law_of(case.joint).table(),  # its restitution's dashpot set below
+        joint_slip=np.array(case.joint.slider, dtype=float),
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
         thrust_table=np.stack(
@@ -502,7 +504,7 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         atmosphere_scale_height=scale_height,
     )
     joint = case.joint
-    if joint.restitution is not None:
+    if joint.restitution < 1.0:
         law = law_of(joint)
         inertia = joint_inertia(arrays)
         damping = [restitution_damping(joint.restitution, k, inertia) for k in law.stiffnesses]
@@ -562,6 +564,7 @@ _SCALAR_SOURCES = {
     "wind_speed": "wind.speed",
     "gusts": "gusts",
     "joint_law": "joint",
+    "joint_slip": "joint",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
     "thrust_table": "thrust.curve",

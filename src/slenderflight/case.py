@@ -341,8 +341,10 @@ class Joint(_Strict):
     multi-stage springs.
     """
 
-    law: Literal["freeplay", "piecewise-linear"] = Field(
-        default="freeplay", description="the spring's law: freeplay or piecewise-linear"
+    law: Literal["freeplay", "piecewise-linear", "friction", "hysteresis"] = Field(
+        default="freeplay",
+        description="the joint's law: freeplay, piecewise-linear, friction (Coulomb, with "
+        "the freeplay spring) or hysteresis (a yielding element, with the freeplay spring)",
     )
     rigid: bool = Field(
         default=False,
@@ -374,6 +376,22 @@ class Joint(_Strict):
     preload: _bounded(-MAX_JOINT_PRELOAD, MAX_JOINT_PRELOAD) = Field(
         default=0.0, description="piecewise-linear law: the moment at zero deflection [N m]"
     )
+    friction_moment: _bounded(0.0, MAX_JOINT_PRELOAD) = Field(
+        default=0.0, description="friction law: the kinetic Coulomb moment M_c [N m]"
+    )
+    static_friction_moment: _bounded(0.0, MAX_JOINT_PRELOAD) | None = Field(
+        default=None,
+        description="friction law: the static moment M_s >= M_c that a stuck joint holds "
+        "[N m] (default M_c)",
+    )
+    hysteresis_stiffness: _bounded(0.0, JOINT_STIFFNESS_RANGE[1]) = Field(
+        default=0.0,
+        description="hysteresis law: the stiffness k_h of the element in series with its "
+        "slider [N m/rad]",
+    )
+    yield_moment: _bounded(0.0, MAX_JOINT_PRELOAD) = Field(
+        default=0.0, description="hysteresis law: the slider's strength M_y [N m]"
+    )
     offset_deg: FiniteFloat = Field(
         default=0.0, ge=-45.0, le=45.0, description="centre of the dead band [deg]"
     )
@@ -390,21 +408,23 @@ class Joint(_Strict):
         description="the damping acting only while the joint is on a stop: c [N m s/rad], "
         "or lambda [N m s/rad^2] for Hunt-Crossley",
     )
-    restitution: _bounded(0.0, 1.0) | None = Field(
-        default=None,
-        description="coefficient of restitution of a contact (0 < e <= 1): sets the "
-        "contact dashpot from the vehicle's inertia about the joint",
+    restitution: _bounded(0.0, 1.0) = Field(
+        default=1.0,
+        description="coefficient of restitution of a contact (0 < e <= 1; 1, the default: "
+        "elastic stops): below 1 it sets the contact dashpot from the vehicle's inertia "
+        "about the joint",
     )
 
     @model_validator(mode="after")
     def _spring_or_rigid(self) -> Joint:
-        if self.restitution is not None and self.contact_damping > 0.0:
+        damped = self.restitution < 1.0
+        if damped and self.contact_damping > 0.0:
             raise field_error(
                 "restitution", "give contact_damping or restitution (which sets it), not both"
             )
-        if self.restitution is not None and self.restitution <= 0.0:
+        if self.restitution <= 0.0:
             raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
-        if self.restitution is not None and self.contact == "hunt-crossley":
+        if damped and self.contact == "hunt-crossley":
             raise field_error(
                 "restitution",
                 "a Hunt-Crossley contact's restitution depends on the approach rate: give "
@@ -416,8 +436,9 @@ class Joint(_Strict):
             self._check_piecewise()
         else:
             self._check_freeplay()
+        self._check_slider()
         has_stop = self.freeplay_total_deg > 0.0 or bool(self.breakpoints_deg)
-        if self.restitution is not None and not has_stop:
+        if damped and not has_stop:
             raise field_error(
                 "restitution",
                 "a restitution is of a contact with the stops: it needs a dead band "
@@ -443,6 +464,47 @@ class Joint(_Strict):
             raise field_error(
                 "inner_stiffness", "is the stiffness inside a dead band: freeplay_total_deg is 0"
             )
+
+    def _check_slider(self) -> None:
+        fields = {
+            "friction": ("friction_moment", "static_friction_moment"),
+            "hysteresis": ("hysteresis_stiffness", "yield_moment"),
+        }
+        for law, names in fields.items():
+            if self.law == law:
+                continue
+            for name in names:
+                if getattr(self, name):
+                    raise field_error(name, f'belongs to law = "{law}"')
+        if self.law == "friction":
+            if self.friction_moment <= 0.0:
+                raise field_error(
+                    "friction_moment", 'Field required: law = "friction" needs M_c > 0 [N m]'
+                )
+            if (
+                self.static_friction_moment is not None
+                and self.static_friction_moment < self.friction_moment
+            ):
+                raise field_error(
+                    "static_friction_moment",
+                    f"must be at least friction_moment ({self.friction_moment:g} N m)",
+                )
+        if self.law == "hysteresis":
+            for name in ("hysteresis_stiffness", "yield_moment"):
+                if getattr(self, name) <= 0.0:
+                    raise field_error(name, 'Field required: law = "hysteresis" needs it > 0')
+
+    @property
+    def slider(self) -> tuple[float, float, float, float]:
+        """``(M_c, M_s, k_h, M_y)``: the friction's and the hysteretic element's
+        parameters (zeros for the other laws)."""
+        if self.law == "friction":
+            static = self.static_friction_moment
+            kinetic = float(self.friction_moment)
+            return (kinetic, kinetic if static is None else float(static), 0.0, 0.0)
+        if self.law == "hysteresis":
+            return (0.0, 0.0, float(self.hysteresis_stiffness), float(self.yield_moment))
+        return (0.0, 0.0, 0.0, 0.0)
 
     def _check_piecewise(self) -> None:
         for name, default in (("stiffness", None), ("freeplay_total_deg", 0.0)):
@@ -474,13 +536,17 @@ class Joint(_Strict):
                 ("offset_deg", 0.0),
                 ("damping", 0.0),
                 ("contact_damping", 0.0),
-                ("restitution", None),
+                ("restitution", 1.0),
                 ("inner_stiffness", 0.0),
                 ("breakpoints_deg", []),
                 ("stiffnesses", []),
                 ("preload", 0.0),
                 ("law", "freeplay"),
                 ("contact", "dashpot"),
+                ("friction_moment", 0.0),
+                ("static_friction_moment", None),
+                ("hysteresis_stiffness", 0.0),
+                ("yield_moment", 0.0),
             )
             if getattr(self, name) != default
         ]

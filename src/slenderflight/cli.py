@@ -16,7 +16,7 @@ from pathlib import Path
 
 from slenderflight.assembly import assemble
 from slenderflight.io import CaseError, case_to_toml, load_case
-from slenderflight.joints.piecewise import law_of
+from slenderflight.joints.piecewise import law_states
 from slenderflight.paper_case import paper_case
 
 DEFAULT_OUTPUT = "slenderflight-out"
@@ -297,7 +297,7 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
     model = assemble(case)
     kw = {"gravity": args.gravity, "thrust": args.thrust}
-    states = law_of(case.joint).tangent_states()  # the law's bounds: a region for each
+    states = law_states(case.joint)  # the law's bounds: a region for each
     start = time.perf_counter()
     results = {
         name: stability(model, speeds, joint_region=region, **kw) for name, region in states.items()
@@ -362,7 +362,8 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
         from slenderflight.plots import plot_stability
 
         for name, ds in datasets.items():
-            out.write_bytes(f"stability_{name}.nc", bytes(ds.to_netcdf(engine="h5netcdf")))
+            stem = name.replace(", ", "_").replace(" ", "_").replace("/", "-")
+            out.write_bytes(f"stability_{stem}.nc", bytes(ds.to_netcdf(engine="h5netcdf")))
         out.write_bytes("stability.csv", pd.concat(rows).to_csv(index=False))
         if study:
             out.write_bytes("divergence_vs_modes.csv", pd.DataFrame(study).to_csv(index=False))

@@ -20,7 +20,16 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at, table_at, wind_at
-from slenderflight.joints import EXACT, contact_moment, joint_energy, joint_moment
+from slenderflight.joints.law import (
+    EXACT,
+    contact_moment,
+    has_slider,
+    joint_energy,
+    joint_moment,
+    slip_moment,
+    spring_of,
+    stuck,
+)
 from slenderflight.propulsion import burn_state
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -29,7 +38,7 @@ MAX_DOF = 20
 
 
 @njit(cache=True)
-def mass_matrix_and_forces(t, y, thrust_on, p, region=EXACT):
+def mass_matrix_and_forces(t, y, thrust_on, p, region=EXACT, memory=0.0):
     """Mass matrix ``M(q)`` and generalised force ``f = Q - h(q, q_dot) - dV/dq``.
 
     Parameters
@@ -45,17 +54,20 @@ def mass_matrix_and_forces(t, y, thrust_on, p, region=EXACT):
     region : int
         The joint region whose law holds (:func:`slenderflight.joints.joint_moment`); by
         default the law is taken from the deflection.
+    memory : float
+        The joint law's memory (a hysteretic element's slider position [rad]).
+    (A stuck joint's constraint is applied by :func:`rhs_into`, not here.)
     """
     nd = 4 + p.n_modes[0] + p.n_modes[1]
     # the state's dtype: float, or complex for the complex-step linearisation
     mass = np.zeros((nd, nd), dtype=y.dtype)
     f = np.zeros(nd, dtype=y.dtype)
-    _fill(t, y, thrust_on, p, mass, f, region)
+    _fill(t, y, thrust_on, p, mass, f, region, memory)
     return mass, f
 
 
 @njit(cache=True, inline="always")
-def _fill(t, y, thrust_on, p, mass, f, region):
+def _fill(t, y, thrust_on, p, mass, f, region, memory):
     """Write ``M(q)`` into ``mass`` and add ``f`` to ``f`` (zero on entry). Only the lower
     triangle of ``mass`` must be zero on entry; every entry of it that is not structurally
     zero is assigned.
@@ -202,9 +214,12 @@ def _fill(t, y, thrust_on, p, mass, f, region):
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
     rate = qd[3] - qd[2]
-    m_joint = joint_moment(delta, p.joint_law, region)
+    spring = region if region == EXACT else spring_of(region)
+    m_joint = joint_moment(delta, p.joint_law, spring)
     m_joint += p.joint_damping * rate
-    m_joint += contact_moment(delta, rate, p.joint_law, region)
+    m_joint += contact_moment(delta, rate, p.joint_law, spring)
+    if has_slider(p.joint_slip):
+        m_joint += slip_moment(delta, rate, p.joint_slip, region, memory)
     f[2] += m_joint
     f[3] -= m_joint
     # follower thrust at the tail of the aft section (Eq. T)
@@ -461,7 +476,7 @@ def _new_reference(typingctx, ary):
 
 
 @njit(cache=True, _nrt=False)
-def rhs_into(t, y, thrust_on, p, out, region=EXACT):
+def rhs_into(t, y, thrust_on, p, out, region=EXACT, memory=0.0):
     """:func:`rhs` written into ``out`` (the integrators' stage rows; no allocation).
 
     Compiled without Numba's reference counting (``_nrt=False``, a private Numba option):
@@ -481,11 +496,13 @@ def rhs_into(t, y, thrust_on, p, out, region=EXACT):
         f[i] = 0.0
         for k in range(i + 1):
             mass[i, k] = 0.0
-    _fill(t, y, thrust_on, p, mass, f, region)
-    if p.joint_rigid > 0.0:
+    _fill(t, y, thrust_on, p, mass, f, region, memory)
+    # a rigid joint, or one friction holds: the constraint theta2'' = theta1''
+    held = p.joint_rigid > 0.0 or stuck(region, p.joint_slip)
+    if held:
         _constrain_rigid_joint(mass, f)
     _cholesky_solve(mass, f)
-    if p.joint_rigid > 0.0:
+    if held:
         f[3] = f[2]
     for i in range(nd):
         out[i] = y[nd + i]
@@ -516,10 +533,11 @@ def _constrain_rigid_joint(mass, f):
 
 
 @njit(cache=True)
-def rhs(t, y, thrust_on, p, region=EXACT):
-    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)`` (``region`` as in
-    :func:`mass_matrix_and_forces`)."""
-    return rhs_into(t, y, thrust_on, p, np.empty_like(y), region)
+def rhs(t, y, thrust_on, p, region=EXACT, memory=0.0):
+    """First-order right-hand side ``y_dot = (q_dot, M^-1 f)`` (``region`` and ``memory``
+    as in :func:`mass_matrix_and_forces`; friction holding the joint in ``region`` adds the
+    constraint ``theta2'' = theta1''``)."""
+    return rhs_into(t, y, thrust_on, p, np.empty_like(y), region, memory)
 
 
 @njit(cache=True)

@@ -37,6 +37,7 @@ import numpy as np
 from slenderflight.assembly import Model, ModelArrays
 from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
+from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of, stuck
 from slenderflight.joints.piecewise import default_region, linear_table, tangent
 
 COMPLEX_STEP = 1e-30
@@ -108,12 +109,17 @@ def at_ignition(arrays: ModelArrays) -> ModelArrays:
 
 
 def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, float]:
-    """``(stiffness, contact dashpot)`` of the linearised joint (see :func:`linearize`)."""
+    """``(stiffness, contact dashpot)`` of the linearised joint (see :func:`linearize`):
+    a region's slope, and a hysteretic element's stiffness while it is elastic."""
     table = model.arrays.joint_law
     if joint_region is not None:
         if joint_stiffness is not None:
             raise ValueError("give joint_stiffness or joint_region, not both")
-        return tangent(table, joint_region)
+        k, dashpot = tangent(table, spring_of(joint_region))
+        slip = model.arrays.joint_slip
+        if slip[HYSTERESIS_STIFFNESS] > 0.0 and mode_of(joint_region) == 0:
+            k += float(slip[HYSTERESIS_STIFFNESS])
+        return k, dashpot
     k_default, dashpot = tangent(table, default_region(table))
     if joint_stiffness is None:
         return k_default, dashpot
@@ -171,8 +177,12 @@ def linearize(
     lay = model.layout
     _refuse_rigid(model)
     k_joint, dashpot = joint_state(model, joint_stiffness, joint_region)
+    # friction holding the joint: the rigid joint's fold, theta2 the same as theta1
+    locked = joint_region is not None and bool(stuck(joint_region, model.arrays.joint_slip))
     arrays = at_ignition(model.arrays)._replace(
         joint_law=linear_table(k_joint, dashpot),
+        joint_slip=np.zeros(4),
+        joint_rigid=1.0 if locked else 0.0,
         joint_offset=0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
@@ -183,6 +193,10 @@ def linearize(
     nd = lay.n_dof
     names = lay.coordinate_names()
     positions = list(range(2, nd))  # theta1, theta2, eta...
+    if locked:  # theta2 = theta1 + const: its columns join theta1's, its rows go
+        jac[:, 2] += jac[:, 3]
+        jac[:, nd + 2] += jac[:, nd + 3]
+        positions.remove(3)
     rates = [nd + 1] + [nd + i for i in positions]  # Y_dot, theta rates, eta rates
     keep = positions + rates
     a_red = jac[np.ix_(keep, keep)]
@@ -191,7 +205,8 @@ def linearize(
     )
     removed = speed > 0.0 and not gravity and not thrust
     if removed:
-        a_red, state_names = _remove_flight_path(a_red, state_names, speed, len(positions))
+        angles = (0,) if locked else (0, 1)
+        a_red, state_names = _remove_flight_path(a_red, state_names, speed, len(positions), angles)
     return LinearSystem(
         speed=float(speed),
         matrix=a_red,
@@ -201,13 +216,14 @@ def linearize(
     )
 
 
-def _remove_flight_path(a_red, names, speed, n_pos):
-    """Change (theta_j, Y_dot) to (a_j = theta_j - gamma, gamma = Y_dot / U); drop gamma."""
+def _remove_flight_path(a_red, names, speed, n_pos, angles=(0, 1)):
+    """Change (theta_j, Y_dot) to (a_j = theta_j - gamma, gamma = Y_dot / U); drop gamma.
+    ``angles`` are the pitch angles' states (one when the joint is held)."""
     n = a_red.shape[0]
-    i_th1, i_th2, i_ydot = 0, 1, n_pos
+    i_ydot = n_pos
     transform = np.eye(n)  # old = T @ new, new = (a1, a2, eta, gamma, rates)
-    transform[i_th1, i_ydot] = 1.0
-    transform[i_th2, i_ydot] = 1.0
+    for i in angles:
+        transform[i, i_ydot] = 1.0
     transform[i_ydot, i_ydot] = speed
     a_new = np.linalg.solve(transform, a_red @ transform)
     column = a_new[:, i_ydot]
@@ -215,5 +231,6 @@ def _remove_flight_path(a_red, names, speed, n_pos):
     if np.abs(column).max() > 1e-9 * scale:
         raise RuntimeError("flight-path direction is not a zero root; cannot remove it")
     keep = [i for i in range(n) if i != i_ydot]
-    new_names = ["alpha1", "alpha2", *names[2:n_pos], *names[n_pos + 1 :]]
+    new_names = [f"alpha{i + 1}" for i in angles]
+    new_names += [*names[len(angles) : n_pos], *names[n_pos + 1 :]]
     return a_new[np.ix_(keep, keep)], new_names

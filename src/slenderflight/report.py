@@ -68,6 +68,8 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
         ("table7_initial_joint_angle", t7),
         ("reading_scores", scores),
         ("paper_self_consistency", consistency),
+        ("damping_study", rep.damping()),
+        ("damping_flights", rep.damping_flights()),
     ):
         frame.to_csv(data / f"{name}.csv", index=False)
     sweep = rep.stability.sweep.to_xarray()
@@ -169,6 +171,7 @@ def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) ->
     lines += _fig5_section(f5, f5d, figures)
     lines += _table6_section(t6, figures)
     lines += _table7_section(rep, t7, figures)
+    lines += _damping_section(rep)
     lines += _conclusions(rep, t6, t7, f5d, scores)
     lines += [
         "## Fig. 4 and Fig. 2: the joint law and the lift distribution",
@@ -486,6 +489,47 @@ def _table6_section(t6, figures) -> list[str]:
     ]
     for joint, fig in figures["table6"].items():
         lines += [f"![Table 6 {joint}]({fig})", ""]
+    return lines
+
+
+def _damping_section(rep) -> list[str]:
+    """The contact-damping study: does the rattle survive a fitting's contact loss?"""
+    study = rep.damping()
+    plan = rep.plan
+    lines = [
+        "## Contact damping: does the rattle survive? (not in the paper)",
+        "",
+        f"The '{plan.damping_reading.label}' Table 6 flights (freeplay joint) and Table 7 "
+        "flights again, with the stops' contacts losing energy: a coefficient of restitution "
+        f"{', '.join(f'{e:g}' for e in plan.restitutions)} (a dashpot on the stops, "
+        "docs/model.md section 4) beside the paper's elastic stops (restitution 1). "
+        "coast_* are the mean seconds after burn-out on each stop and in the dead band; "
+        "ends_* count the flights by the limit ridden longest after burn-out; "
+        "limit_as_elastic counts those that ride the limit they ride with elastic stops.",
+        "",
+    ]
+    if study.empty:
+        return lines + ["_(not run)_", ""]
+    lines += [_md(study, ".4g"), ""]
+    elastic = study[study["restitution"] == 1.0]
+    damped = study[study["restitution"] < 1.0]
+    if not elastic.empty and not damped.empty:
+        lines += [
+            "What it says about the paper's Fig. 6 remark that 'the energy of the system "
+            "would gradually dampen': with elastic stops the joint is in its dead band for "
+            f"{elastic['coast_slack_mean_s'].min():.3g} .. "
+            f"{elastic['coast_slack_mean_s'].max():.3g} s of the coast on average (only the "
+            "air damps the rattle); with the damped stops "
+            f"{damped['coast_slack_mean_s'].min():.3g} .. "
+            f"{damped['coast_slack_mean_s'].max():.3g} s, with at most "
+            f"{int(damped['switches_max'].max())} switches in a flight against "
+            f"{int(elastic['switches_max'].max())}. The range still falls into the families "
+            f"of the limit ridden ({damped['range_min_m'].min():.4g} .. "
+            f"{damped['range_max_m'].max():.4g} m); "
+            f"{int(damped['limit_as_elastic'].sum())} of {int(damped['flights'].sum())} "
+            "damped flights ride the limit they ride with elastic stops.",
+            "",
+        ]
     return lines
 
 

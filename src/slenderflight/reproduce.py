@@ -146,6 +146,10 @@ class Plan:
     max_time: float = 600.0
     stability_speeds: tuple[float, ...] = tuple(np.arange(0.0, 4000.0 + 1.0, 10.0))
     divergence_modes: tuple[int, ...] = (0, 1, 2, 3, 4)
+    #: the contact-damping study: the '3 kN thrust' Table 6 (freeplay) and Table 7 flights
+    #: again with these coefficients of restitution, beside the elastic stops (e = 1)
+    restitutions: tuple[float, ...] = (0.9, 0.7, 0.5)
+    damping_reading: Reading = THRUST_3KN
 
     @classmethod
     def full(cls) -> Plan:
@@ -189,7 +193,34 @@ class Plan:
                 jobs.append(FlightJob(("table7", r.name, ja), case, history=phase))
         for r in self.convention_readings:
             jobs += self._table6_jobs(r, self.convention_angles_deg, common)
+        jobs += self.damping_jobs()
         return sorted(jobs, key=_expected_cost, reverse=True)
+
+    def damping_jobs(self) -> list[FlightJob]:
+        """The contact-damping study: keys ``("damping", table, restitution, angle)``; the
+        elastic stops' flights are the reading's own Table 6 and Table 7 entries."""
+        r = self.damping_reading
+        common = {"sample_rate": self.sample_rate, "max_time": self.max_time}
+        jobs = []
+        for e in self.restitutions:
+            for angle in self.launch_angles_deg:
+                case = r.case(
+                    n_modes=self.n_modes,
+                    freeplay_deg=paper.TABLE6_FREEPLAY_DEG,
+                    launch_angle_deg=angle,
+                    **common,
+                ).with_changes(**{"joint.restitution": e})
+                jobs.append(FlightJob(("damping", "table6", e, angle), case))
+            for ja in self.joint_angles_deg:
+                case = r.case(
+                    n_modes=self.n_modes,
+                    freeplay_deg=paper.TABLE7_FREEPLAY_DEG,
+                    launch_angle_deg=paper.TABLE7_LAUNCH_DEG,
+                    joint_angle_deg=ja,
+                    **common,
+                ).with_changes(**{"joint.restitution": e})
+                jobs.append(FlightJob(("damping", "table7", e, ja), case))
+        return jobs
 
     def _table6_jobs(self, reading: Reading, angles, common: dict) -> list[FlightJob]:
         """Table 6 under ``reading``: freeplay and linear spring at each launch angle."""
@@ -433,6 +464,77 @@ class Reproduction:
                     }
                 )
         return pd.DataFrame(rows)
+
+    def damping_flights(self) -> pd.DataFrame:
+        """Every flight of the contact-damping study, the elastic stops (restitution 1)
+        beside: switches, the time on each stop and in the dead band after burn-out, the
+        limit ridden, range."""
+        rows = []
+        name = self.plan.damping_reading.name
+        for key, rec in self.records.items():
+            if key[0] == "damping":
+                table, e, angle = key[1], key[2], key[3]
+            elif key[:2] == ("table7", name):
+                table, e, angle = "table7", 1.0, key[2]
+            elif key[:3] == ("table6", name, "freeplay"):
+                table, e, angle = "table6", 1.0, key[3]
+            else:
+                continue
+            coast = rec.coast_region_times
+            rows.append(
+                {
+                    "table": table,
+                    "restitution": e,
+                    "angle_deg": angle,
+                    **_outcome(rec),
+                    "coast_lower_s": coast["lower"],
+                    "coast_slack_s": coast["slack"],
+                    "coast_upper_s": coast["upper"],
+                    "coast_limit": rec.coast_limit,
+                    "final_joint_region": rec.summary["final_joint_region"],
+                }
+            )
+        if not rows:
+            return pd.DataFrame(rows)
+        frame = pd.DataFrame(rows).sort_values(["table", "restitution", "angle_deg"])
+        frame = frame.reset_index(drop=True)
+        elastic = frame[frame["restitution"] == 1.0].set_index(["table", "angle_deg"])
+        limit = elastic["coast_limit"]
+        frame["limit_as_elastic"] = [
+            limit.get((t, a)) == lim
+            for t, a, lim in zip(
+                frame["table"], frame["angle_deg"], frame["coast_limit"], strict=True
+            )
+        ]
+        return frame
+
+    def damping(self) -> pd.DataFrame:
+        """The contact-damping study by table and restitution: switch counts, the mean time
+        on each stop and in the dead band after burn-out, the flights ending on each limit,
+        how many ride the limit they ride with elastic stops, and the range."""
+        flights = self.damping_flights()
+        rows = []
+        if flights.empty:
+            return pd.DataFrame(rows)
+        for (table, e), part in flights.groupby(["table", "restitution"], sort=True):
+            rows.append(
+                {
+                    "table": table,
+                    "restitution": e,
+                    "flights": len(part),
+                    "switches_median": float(part["joint_switches"].median()),
+                    "switches_max": int(part["joint_switches"].max()),
+                    "coast_slack_mean_s": float(part["coast_slack_s"].mean()),
+                    "coast_lower_mean_s": float(part["coast_lower_s"].mean()),
+                    "coast_upper_mean_s": float(part["coast_upper_s"].mean()),
+                    "ends_lower": int((part["coast_limit"] == "lower").sum()),
+                    "ends_upper": int((part["coast_limit"] == "upper").sum()),
+                    "limit_as_elastic": int(part["limit_as_elastic"].sum()),
+                    "range_min_m": float(part["range_m"].min()),
+                    "range_max_m": float(part["range_m"].max()),
+                }
+            )
+        return pd.DataFrame(rows).sort_values(["table", "restitution"], ascending=[True, False])
 
     # ------------------------------------------------------------------ access
     def _records(self, experiment: str, reading: str) -> list[tuple[tuple, FlightRecord]]:

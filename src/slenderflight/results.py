@@ -27,6 +27,7 @@ from slenderflight.assembly import Model
 from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.io import case_to_toml
 from slenderflight.joints import contact_moment, joint_moment, region_name
+from slenderflight.joints.law import has_slider, slip_moment, spring_of
 from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -78,6 +79,9 @@ class Trajectory:
     n_rhs: int = 0
     wall_time: float = 0.0
     solver: dict = field(default_factory=dict)
+    #: the joint law's memory at each sample (a hysteretic element's slider position
+    #: [rad]); None for a law without one
+    joint_memory: np.ndarray | None = None
 
     # ---------------------------------------------------------------- derived
     @property
@@ -95,7 +99,7 @@ class Trajectory:
         ends = [t for t, _ in changes[1:]] + [float(self.t[-1])]
         out = {"lower": 0.0, "slack": 0.0, "upper": 0.0}
         for (start, region), end in zip(changes, ends, strict=True):
-            name = region_name(region)
+            name = region_name(spring_of(region))
             out[name] = out.get(name, 0.0) + max(0.0, end - max(start, t_from))
         return out
 
@@ -120,7 +124,12 @@ class Trajectory:
             "joint_angle": y[:, 3] - y[:, 2],
             "joint_rate": y[:, nd + 3] - y[:, nd + 2],
             "joint_moment": _joint_moments(
-                delta, y[:, nd + 3] - y[:, nd + 2], np.asarray(self.region, np.int64), p.joint_law
+                delta,
+                y[:, nd + 3] - y[:, nd + 2],
+                np.asarray(self.region, np.int64),
+                np.zeros(delta.size) if self.joint_memory is None else self.joint_memory,
+                p.joint_law,
+                p.joint_slip,
             )
             + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2]),
             "speed": np.hypot(y[:, nd], y[:, nd + 1]),
@@ -198,7 +207,7 @@ class Trajectory:
             "final_pitch_deg": math.degrees(last[2]),
             "final_pitch_forward_deg": math.degrees(last[3]),
             "final_joint_angle_deg": math.degrees(last[3] - last[2]),
-            "final_joint_region": region_name(int(self.region[-1])),
+            "final_joint_region": region_name(spring_of(int(self.region[-1]))),
             "impact_speed_m_s": (
                 float(math.hypot(last[nd], last[nd + 1])) if self.status is Status.IMPACT else None
             ),
@@ -326,11 +335,15 @@ class Trajectory:
 
 
 @njit(cache=True)
-def _joint_moments(delta, rate, regions, law):
-    """The spring's moment and the contact damping's, in each sample's region."""
+def _joint_moments(delta, rate, regions, memory, law, slip):
+    """The spring's moment, the contact damping's and the slider's, in each sample's region
+    (a stuck joint's friction moment is the constraint's, not computed here: 0)."""
     out = np.empty(delta.size)
     for i in range(delta.size):
-        out[i] = joint_moment(delta[i], law) + contact_moment(delta[i], rate[i], law, regions[i])
+        spring = spring_of(regions[i])
+        out[i] = joint_moment(delta[i], law) + contact_moment(delta[i], rate[i], law, spring)
+        if has_slider(slip):
+            out[i] += slip_moment(delta[i], rate[i], slip, regions[i], memory[i])
     return out
 
 

@@ -39,11 +39,14 @@ import numpy as np
 
 from slenderflight.assembly import Model
 from slenderflight.atmosphere import wind_of
+from slenderflight.case import CaseError
 from slenderflight.cost import warn_if_slow
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, reference
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
 from slenderflight.joints import boundaries, region_name, region_of, regions_of
+from slenderflight.joints.law import compose, has_slider
+from slenderflight.joints.stick import initial_mode
 from slenderflight.results import Event, Status, Trajectory
 
 #: steps of a segment kernel between two pauses
@@ -152,6 +155,12 @@ def simulate(
     )
     if backend == "compiled" and rhs_function is not None:
         raise ValueError("rhs_function needs backend='scipy'")
+    slider = bool(has_slider(model.arrays.joint_slip))
+    if backend == "scipy" and slider:
+        raise CaseError(
+            f"solver.backend: the SciPy reference flies the piecewise-linear joint laws; "
+            f'joint.law = "{model.case.joint.law}" needs backend = "compiled"'
+        )
     warn_if_slow(model, opts)
     p = model.arrays
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
@@ -159,6 +168,7 @@ def simulate(
     # every grid sample of the flight, written in place (row k holds the state at grid[k])
     rows = np.empty((grid.size, y.size))
     rows[0] = y
+    region0, memory0 = _initial_joint(y, model)
     run = _Run(
         model=model,
         opts=opts,
@@ -167,11 +177,13 @@ def simulate(
         rows=rows,
         t=0.0,
         y=y,
-        region=_region(y, model.layout.n_dof, p),
+        region=region0,
+        memory=memory0,
         thrust_on=1.0 if model.burn_time > 0.0 else 0.0,
         start=_time.perf_counter(),
         progress=progress,
     )
+    run.law_changes.append((0.0, region0, memory0))
     if validity_margin(y, p, limits) <= 0.0:
         what = limit_name(y, model, limits)
         run.events.append(Event(0.0, "limit", what))
@@ -200,12 +212,20 @@ def simulate(
     del rows, run.rows
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
-    regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_law)
+    memory = None
+    if slider:  # the mode is not a function of the state: held between the law's events
+        times = np.array([c[0] for c in run.law_changes])
+        at = np.searchsorted(times, t_all, side="right") - 1
+        regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
+        memory = np.array([c[2] for c in run.law_changes])[at]
+    else:
+        regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_law)
     return Trajectory(
         model=model,
         t=t_all,
         y=y_all,
         region=regions,
+        joint_memory=memory,
         events=tuple(sorted(run.events, key=lambda e: e.t)),
         status=run.status,
         message=run.message,
@@ -233,6 +253,7 @@ class _Run:
     t: float
     y: np.ndarray
     region: int
+    memory: float
     thrust_on: float
     start: float
     progress: Callable[[float], None] | None = None
@@ -245,6 +266,8 @@ class _Run:
     times: list = _field(default_factory=list)  # off-grid rows: apogees, events, end states
     states: list = _field(default_factory=list)
     events: list = _field(default_factory=list)
+    #: the joint law's (time, region, memory) from the start and at each of its changes
+    law_changes: list = _field(default_factory=list)
     status: Status | None = None
     message: str = ""
 
@@ -306,6 +329,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
     capacity = 256
     ev_t, ev_kind = np.empty(capacity), np.empty(capacity, np.int64)
     ev_region, ev_y = np.empty(capacity, np.int64), np.empty((capacity, n))
+    ev_memory = np.empty(capacity)
     method = {"Radau": flight.RADAU, "DOP853": flight.DOP853}.get(opts.method, flight.AUTO)
     region_before = run.region  # the region the next recorded contact leaves
     n_seen = 0
@@ -316,6 +340,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             y,
             thrust_on,
             region,
+            memory,
             n_switches,
             first_step,
             k_done,
@@ -330,6 +355,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             run.y,
             run.thrust_on,
             run.region,
+            run.memory,
             run.n_switches,
             run.first_step,
             opts.max_time,
@@ -345,6 +371,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             ev_kind,
             ev_region,
             ev_y,
+            ev_memory,
             n_seen,
             _MAX_STEPS,
             _EVALUATIONS_PER_CALL,
@@ -353,6 +380,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
         run.mode = int(mode)
         run.implicit_segments += int(n_implicit)
         run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region)
+        run.memory = float(memory)
         run.n_switches, run.first_step, run.k_done = int(n_switches), float(first_step), int(k_done)
         run.n_rhs += int(n_rhs)
         for i in range(n_seen, n_ev):
@@ -362,12 +390,17 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
                 run.events.append(Event(te, "apogee"))
             elif kind == flight.EV_CONTACT:
                 entered = int(ev_region[i])
-                detail = f"{region_name(region_before)} -> {region_name(entered)}"
+                friction = model.case.joint.law == "friction"
+                detail = (
+                    f"{region_name(region_before, friction)} -> {region_name(entered, friction)}"
+                )
                 run.events.append(Event(te, "contact", detail, entered))
+                run.law_changes.append((te, entered, float(ev_memory[i])))
                 region_before = entered
             elif kind == flight.EV_BURNOUT:
                 run.events.append(Event(te, "burnout"))
                 region_before = int(ev_region[i])
+                run.law_changes.append((te, region_before, float(ev_memory[i])))
             elif kind == flight.EV_IMPACT:
                 run.events.append(Event(te, "impact"))
         n_seen = n_ev
@@ -387,6 +420,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             capacity *= 4
             ev_t, ev_kind = _grown(ev_t, capacity), _grown(ev_kind, capacity)
             ev_region, ev_y = _grown(ev_region, capacity), _grown(ev_y, capacity)
+            ev_memory = _grown(ev_memory, capacity)
 
 
 def _grown(a: np.ndarray, capacity: int) -> np.ndarray:
@@ -518,3 +552,26 @@ def _deflection_and_rate(y: np.ndarray, nd: int, p):
 
 def _region(y: np.ndarray, nd: int, p) -> int:
     return region_of(*_deflection_and_rate(y, nd, p), p.joint_law)
+
+
+def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
+    """The joint law's region and memory at the start: the spring's region of the state;
+    friction's mode from the rate (at rest: held unless the moment needed exceeds the static
+    one); a hysteretic element elastic, its slider where the initial deflection leaves it
+    within its reach ``M_y / k_h``."""
+    p = model.arrays
+    spring = _region(y, model.layout.n_dof, p)
+    if not has_slider(p.joint_slip):
+        return spring, 0.0
+    memory = 0.0
+    k_h, m_y = p.joint_slip[2], p.joint_slip[3]
+    if k_h > 0.0:
+        delta = y[3] - y[2] - p.joint_offset
+        reach = m_y / k_h
+        # beyond its reach: the slider where it leaves the element a hair (1e-12 of the
+        # reach) inside its yield level, as after a yield (joints.stick.decide)
+        if abs(delta) > reach:
+            memory = delta - math.copysign(reach * (1.0 - 1e-12), delta)
+    thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
+    mode = initial_mode(0.0, y, thrust_on, p, spring, memory)
+    return int(compose(spring, mode)), float(memory)

@@ -135,7 +135,8 @@ def _label(
     index = {name: i for i, name in enumerate(names)}
     rates = np.zeros(lay.n_dof, dtype=complex)
     for k, coord in enumerate(lay.coordinate_names()[2:], start=2):
-        rates[k] = vector[index[f"{coord}_rate"]]
+        # a joint held by friction has no theta2 of its own: it moves with theta1
+        rates[k] = vector[index.get(f"{coord}_rate", index.get("theta1_rate"))]
     strain = {"joint": 0.5 * joint_stiffness * abs(rates[3] - rates[2]) ** 2}
     for j in range(2):
         eta = rates[lay.eta(j)]

@@ -46,7 +46,14 @@ def test_full_plan_covers_every_table_entry_once():
     plan = Plan.full()
     jobs = plan.jobs()
     keys = [j.key for j in jobs]
-    assert len(keys) == len(set(keys)) == 2 * (5 + 12 + 11) + 3 * 2 * 3
+    # the readings' Fig. 5, Table 6 and 7 entries, the conventions' Table 6 ones, and the
+    # damping study's Table 6 (freeplay) and Table 7 flights at three restitutions
+    assert len(keys) == len(set(keys)) == 2 * (5 + 12 + 11) + 3 * 2 * 3 + 3 * (6 + 11)
+    for e in plan.restitutions:
+        for angle in paper.TABLE6:
+            assert ("damping", "table6", e, angle) in keys
+        for ja in paper.TABLE7:
+            assert ("damping", "table7", e, ja) in keys
     for reading in (PRINTED, THRUST_3KN):
         for angle in paper.TABLE6:
             for joint in ("freeplay", "linear"):
@@ -56,6 +63,12 @@ def test_full_plan_covers_every_table_entry_once():
         for label in ("1 mode", "2 modes", "3 modes", "rigid", "linear"):
             assert ("fig5", reading.name, label) in keys
     by_key = {j.key: j for j in jobs}
+    damped = by_key[("damping", "table7", 0.7, -0.8)].case
+    elastic = by_key[("table7", THRUST_3KN.name, -0.8)].case
+    assert damped.joint.restitution == 0.7
+    assert damped.with_changes(
+        **{"joint.restitution": 1.0, "name": elastic.name}
+    ) == elastic.with_changes(**{"solver.sample_rate": damped.solver.sample_rate})
     # each reading changes exactly what it says, on the built-in case
     free = by_key[("table6", THRUST_3KN_HALF_WIDTH.name, "freeplay", 30.0)].case
     assert free.joint.freeplay_total_deg == 4.0 and free.thrust.force == 3000.0
@@ -88,6 +101,7 @@ def reduced(tmp_path_factory):
         phase_sample_rate=500.0,
         stability_speeds=tuple(float(u) for u in range(0, 3001, 100)),
         divergence_modes=(0, 1),
+        restitutions=(0.7,),
     )
     store = tmp_path_factory.mktemp("reproduce-store") / "flights"
     rep = run(plan, workers=2, store=store)
@@ -98,11 +112,39 @@ def reduced(tmp_path_factory):
 def test_reduced_report_has_every_section_and_data(reduced):
     rep, report, out, _ = reduced
     text = report.read_text()
-    for heading in ("Table 5", "Fig. 5", "Table 6", "Table 7", "Fig. 4", "Readings"):
+    for heading in (
+        "Table 5",
+        "Fig. 5",
+        "Table 6",
+        "Table 7",
+        "Fig. 4",
+        "Readings",
+        "Contact damping",
+    ):
         assert heading in text
     for name in ("fig2_lift_distribution.png", "fig4_spring_law.png", "fig6_thrust-3kN.png"):
         assert (out / name).stat().st_size > 1000
-    assert len(rep.records) == len(rep.plan.jobs()) == 3 + 2 + 2 + 2  # fig5, t6, t7, t6 variant
+    # fig5, t6, t7, t6 variant, and the damping study's t6 (freeplay) and t7 at e = 0.7
+    assert len(rep.records) == len(rep.plan.jobs()) == 3 + 2 + 2 + 2 + 3
+    damping = pd.read_csv(out / "data" / "damping_study.csv")
+    columns = (damping["table"], damping["restitution"], damping["flights"])
+    assert sorted(zip(*columns, strict=True)) == [
+        ("table6", 0.7, 1),
+        ("table6", 1.0, 1),
+        ("table7", 0.7, 2),
+        ("table7", 1.0, 2),
+    ]
+    flights = pd.read_csv(out / "data" / "damping_flights.csv")
+    elastic = flights[flights["restitution"] == 1.0].set_index(["table", "angle_deg"])
+    for _, row in flights.iterrows():  # the e = 1 rows are the reading's own Table 6 and 7
+        if row["restitution"] == 1.0 and row["table"] == "table7":
+            t7_rows = rep.table7()
+            own = t7_rows[t7_rows["initial_joint_angle_deg"] == row["angle_deg"]].iloc[0]
+            assert own["range_m"] == row["range_m"]
+        assert row["limit_as_elastic"] == (
+            row["coast_limit"] == elastic.loc[(row["table"], row["angle_deg"]), "coast_limit"]
+        )
+    assert (damping["switches_max"] >= damping["switches_median"]).all()
     t6 = pd.read_csv(out / "data" / "table6_launch_angle.csv")
     assert set(t6["reading"]) == {"thrust-3kN", "thrust-3kN-half-width"}
     row = t6[(t6["reading"] == "thrust-3kN") & (t6["joint"] == "linear")].iloc[0]
@@ -131,11 +173,11 @@ def test_reduced_fig5_differences_are_ratios_of_the_flights(reduced):
 
 def test_full_plan_flies_shared_flights_once():
     """The linear-spring Table 6 flights of the half-width reading are the 3 kN reading's
-    own (a linear spring has no dead band): 74 entries, 71 flights, and the cases of each
-    shared pair differ only in their names."""
+    own (a linear spring has no dead band): 125 entries (51 of the damping study), 122
+    flights, and the cases of each shared pair differ only in their names."""
     jobs = Plan.full().jobs()
     flights, flown_by = distinct_flights(jobs)
-    assert len(jobs) == 74 and len(flights) == 71
+    assert len(jobs) == 125 and len(flights) == 122
     shared = {key: source for key, source in flown_by.items() if key != source}
     assert sorted(k[3] for k in shared) == [10.0, 30.0, 50.0]
     cases = {job.key: job.case for job in jobs}

@@ -49,7 +49,7 @@ def _cubic_step(delta_poly, h):
 def _crossing(delta_poly, level, direction, h=1e-3):
     p = make_model(0, joint={"freeplay_total_deg": 1.0}).arrays
     y_old, y_new, q = _cubic_step(delta_poly, h)
-    levels = np.array([level])
+    levels = np.array([[level], [0.0]])  # a deflection level (kind 0)
     directions = np.array([direction, direction, direction, direction])  # events 0..3
     flagged = may_graze(y_old, y_new, directions, levels, 0.0)
     x = boundary_crossing(
@@ -60,11 +60,14 @@ def _crossing(delta_poly, level, direction, h=1e-3):
         y_new,
         h,
         0.0,
+        (0.0, 0, 0.0),  # thrust off, region 0, no memory
         p,
         np.ones(3),
         levels,
         0.0,
         directions,
+        y_old[3] - level,
+        y_new[3] - level,
     )
     return flagged, x
 

@@ -230,7 +230,7 @@ def test_hunt_crossley_starts_from_zero_and_dissipates_its_work():
             },
             "joint.restitution",
         ),
-        ({"law": "friction", "stiffness": K}, "joint.law"),
+        ({"law": "coulomb", "stiffness": K}, "joint.law"),
         ({"rigid": True, "law": "piecewise-linear"}, "joint.law"),
     ],
 )

@@ -23,6 +23,8 @@ from slenderflight.atmosphere import wind_at
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY
 from slenderflight.integrate.dop853_tables import INTERPOLATOR_POWER
+from slenderflight.joints.law import DEFLECTION, RATE
+from slenderflight.joints.stick import stuck_moment
 
 DOP853_DENSE = 0  # 7th-order DOP853 extension, coefficients (7, n)
 COLLOCATION = 1  # Radau IIA collocation cubic, coefficients (3, n)
@@ -39,7 +41,7 @@ def rms_norm(v, scale):
 
 
 @njit(cache=True)
-def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order, region):
+def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order, region, memory):
     """First step for a method whose local error is ``O(h^(order + 1))`` (HNW I, II.4);
     0 for an empty span (the kernels then take no step)."""
     if span <= 0.0:
@@ -49,7 +51,7 @@ def initial_step(t, y, f, thrust_on, p, rtol, atol, span, order, region):
     d1 = rms_norm(f, scale)
     h0 = 1e-6 if (d0 < 1e-5 or d1 < 1e-5) else 0.01 * d0 / d1
     h0 = min(h0, span)
-    f1 = rhs(t + h0, y + h0 * f, thrust_on, p, region)
+    f1 = rhs(t + h0, y + h0 * f, thrust_on, p, region, memory)
     d2 = rms_norm(f1 - f, scale) / h0
     if d1 <= 1e-15 and d2 <= 1e-15:
         h1 = max(1e-6, h0 * 1e-3)
@@ -138,16 +140,26 @@ def validity_margin(y, p, limits):
 
 
 @njit(cache=True)
-def event_values(y, p, limits, levels, offset):
-    """All event functions at state ``y`` (indices as in :mod:`slenderflight.integrate`)."""
+def event_values(t, y, ctx, p, limits, levels, offset):
+    """All event functions at time ``t`` and state ``y`` (indices as in
+    :mod:`slenderflight.integrate`). ``levels`` holds the joint law's watched events
+    (:func:`slenderflight.joints.law.watch_into`): row 0 their levels, row 1 their kinds;
+    ``ctx`` is ``(thrust_on, region, memory)``, which a stuck joint's break-away needs."""
     nd = y.size // 2
-    g = np.empty(FIRST_BOUNDARY + levels.size)
+    n_watch = levels.shape[1]
+    g = np.empty(FIRST_BOUNDARY + n_watch)
     g[GROUND] = y[1]
     g[VALIDITY] = validity_margin(y, p, limits)
     g[APOGEE] = y[nd + 1]
-    delta = y[3] - y[2] - offset
-    for b in range(levels.size):
-        g[FIRST_BOUNDARY + b] = delta - levels[b]
+    for b in range(n_watch):
+        kind = levels[1, b]
+        if kind == DEFLECTION:
+            g[FIRST_BOUNDARY + b] = y[3] - y[2] - offset - levels[0, b]
+        elif kind == RATE:
+            g[FIRST_BOUNDARY + b] = y[nd + 3] - y[nd + 2] - levels[0, b]
+        else:  # STICK: the moment holding the stuck joint against the static one
+            m_star = stuck_moment(t, y, ctx[0], p, ctx[1], ctx[2])
+            g[FIRST_BOUNDARY + b] = abs(m_star) - levels[0, b]
     return g
 
 
@@ -184,7 +196,7 @@ def any_crossed(g_old, g_new, direction):
 
 
 @njit(cache=True)
-def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset, x_lo=0.0, x_hi=1.0):
+def locate(e, kind, dense, y_old, g0, g1, h, t, ctx, p, limits, levels, offset, x_lo=0.0, x_hi=1.0):
     """Fraction of the step where event ``e`` crosses (Illinois) in ``[x_lo, x_hi]``, on the
     far side; ``g0`` and ``g1`` are the event function at ``x_lo`` and ``x_hi``.
 
@@ -202,7 +214,8 @@ def locate(e, kind, dense, y_old, g0, g1, h, t, p, limits, levels, offset, x_lo=
         if hi - lo <= tol:
             break
         x = _secant(lo, flo, hi, fhi)
-        fx = event_values(state_at(kind, dense, y_old, x), p, limits, levels, offset)[e]
+        y_x = state_at(kind, dense, y_old, x)
+        fx = event_values(t + x * h, y_x, ctx, p, limits, levels, offset)[e]
         lo, flo, hi, fhi, side = _narrow(lo, flo, hi, fhi, x, fx, side, near_positive)
     return hi
 
@@ -245,7 +258,7 @@ def _approach(y, e, direction, levels, offset):
     nd = y.size // 2
     d = direction[e]
     b = e - FIRST_BOUNDARY
-    return d * (y[3] - y[2] - offset - levels[b]), d * (y[nd + 3] - y[nd + 2])
+    return d * (y[3] - y[2] - offset - levels[0, b]), d * (y[nd + 3] - y[nd + 2])
 
 
 @njit(cache=True)
@@ -255,7 +268,18 @@ def may_graze(y, y_new, direction, levels, offset):
     both ends stay on the near side (an extremum of the deflection inside the step, which
     may cross the boundary and come back: an excursion shorter than the step), or on or
     beyond it at the start (see :func:`boundary_crossing`)."""
-    for e in range(FIRST_BOUNDARY, FIRST_BOUNDARY + levels.size):
+    for e in range(FIRST_BOUNDARY, FIRST_BOUNDARY + levels.shape[1]):
+        kind = levels[1, e - FIRST_BOUNDARY]
+        if kind == RATE:  # on or past its zero at the start (a restart): see it at once
+            nd = y.size // 2
+            d = direction[e]
+            b0 = d * (y[nd + 3] - y[nd + 2] - levels[0, e - FIRST_BOUNDARY])
+            b1 = d * (y_new[nd + 3] - y_new[nd + 2] - levels[0, e - FIRST_BOUNDARY])
+            if b0 > 0.0 or (b0 == 0.0 and b1 > 0.0):
+                return True
+            continue
+        if kind != DEFLECTION:  # a moment: its sign changes
+            continue
         a0, r0 = _approach(y, e, direction, levels, offset)
         a1, r1 = _approach(y_new, e, direction, levels, offset)
         if a0 < 0.0 and a1 < 0.0 and r0 > 0.0 and r1 < 0.0:
@@ -289,7 +313,9 @@ def _extremum(e, kind, dense, y_old, h, t, direction, levels, offset, r0, r1):
 
 
 @njit(cache=True)
-def boundary_crossing(e, kind, dense, y, y_new, h, t, p, limits, levels, offset, direction):
+def boundary_crossing(
+    e, kind, dense, y, y_new, h, t, ctx, p, limits, levels, offset, direction, g0, g1
+):
     """Fraction of the step at which boundary event ``e`` is crossed, or -1.
 
     With ``a = d (delta - level)`` (negative on the side the boundary is watched from):
@@ -304,13 +330,26 @@ def boundary_crossing(e, kind, dense, y, y_new, h, t, p, limits, levels, offset,
       past it, else, if it is past it at the end, between the minimum inside the step and
       the end. So a segment never integrates its region's law on the wrong side of a
       boundary it watches.
+
+    A rate or a moment event (a slider's; ``g0`` and ``g1`` its values at the step's ends)
+    is located where its sign changes; from zero at the start (a restart on it) it counts
+    only if it is past it at the end, then at once.
     """
+    d = direction[e]
+    if levels[1, e - FIRST_BOUNDARY] != DEFLECTION:
+        b0, b1 = d * g0, d * g1
+        if b0 < 0.0:
+            if b1 >= 0.0:
+                return locate(e, kind, dense, y, g0, g1, h, t, ctx, p, limits, levels, offset)
+            return -1.0
+        if b0 > 0.0 or b1 > 0.0:
+            return 0.0
+        return -1.0
     a0, r0 = _approach(y, e, direction, levels, offset)
     a1, r1 = _approach(y_new, e, direction, levels, offset)
-    d = direction[e]
     if a0 < 0.0:
         if a1 >= 0.0:
-            return locate(e, kind, dense, y, d * a0, d * a1, h, t, p, limits, levels, offset)
+            return locate(e, kind, dense, y, d * a0, d * a1, h, t, ctx, p, limits, levels, offset)
         if r0 > 0.0 and r1 < 0.0:
             x_peak, a_peak = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
             if a_peak >= 0.0:
@@ -323,6 +362,7 @@ def boundary_crossing(e, kind, dense, y, y_new, h, t, p, limits, levels, offset,
                     d * a_peak,
                     h,
                     t,
+                    ctx,
                     p,
                     limits,
                     levels,
@@ -340,7 +380,9 @@ def boundary_crossing(e, kind, dense, y, y_new, h, t, p, limits, levels, offset,
     x_low, a_low = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
     if a_low >= 0.0:
         return 0.0
-    return locate(e, kind, dense, y, d * a_low, d * a1, h, t, p, limits, levels, offset, x_low, 1.0)
+    return locate(
+        e, kind, dense, y, d * a_low, d * a1, h, t, ctx, p, limits, levels, offset, x_low, 1.0
+    )
 
 
 @njit(cache=True)
@@ -362,6 +404,7 @@ def after_step(
     apo_t,
     apo_y,
     n_apo,
+    ctx,
     p,
     limits,
     levels,
@@ -396,13 +439,27 @@ def after_step(
                 continue
             if e >= FIRST_BOUNDARY:
                 x = boundary_crossing(
-                    e, kind, dense, y, y_new, h_step, t, p, limits, levels, offset, direction
+                    e,
+                    kind,
+                    dense,
+                    y,
+                    y_new,
+                    h_step,
+                    t,
+                    ctx,
+                    p,
+                    limits,
+                    levels,
+                    offset,
+                    direction,
+                    g_old[e],
+                    g_new[e],
                 )
                 if x < 0.0:
                     continue
             elif crossed(e, g_old[e], g_new[e], direction[e]):
                 x = locate(
-                    e, kind, dense, y, g_old[e], g_new[e], h_step, t, p, limits, levels, offset
+                    e, kind, dense, y, g_old[e], g_new[e], h_step, t, ctx, p, limits, levels, offset
                 )
             else:
                 continue
@@ -419,6 +476,7 @@ def after_step(
                 g_new[APOGEE],
                 h_step,
                 t,
+                ctx,
                 p,
                 limits,
                 levels,

@@ -51,7 +51,9 @@ def run_segment(
     joint law the segment holds (:func:`slenderflight.joints.joint_moment`).
     """
     out, k_start = sample_rows(samples, t0, np.size(y0), out)
-    levels = np.array([b[0] for b in watch], dtype=float)
+    # the watched deflection levels (row 1: their kind, DEFLECTION = 0)
+    levels = np.zeros((2, len(watch)))
+    levels[0] = [b[0] for b in watch]
     directions = np.array([float(b[1]) for b in watch])
     res = KERNELS[method](
         float(t0),
@@ -71,6 +73,7 @@ def run_segment(
         float(model.arrays.joint_offset),
         int(max_steps),
         int(region),
+        0.0,
     )
     k_end, n_apo, apo_t, apo_y, event, t_end, y_end, n_rhs, code, last_h = res
     failed = "step size fell below round-off (stiff or non-finite state)" if code == 1 else ""

@@ -69,14 +69,16 @@ def _stage_state(y, h, k, coefficients, count, work):
 
 
 @njit(cache=True)
-def _step(t, y, f, h, thrust_on, p, k, work, region):
+def _step(t, y, f, h, thrust_on, p, k, work, region, memory):
     """One DOP853 step; fills stages ``k[0..12]``; returns ``y_new`` (``k[12]`` = f_new).
 
     ``work`` (size n) holds each stage's input state."""
     n = y.size
     k[0] = f
     for s in range(1, N_STAGES):
-        rhs_into(t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p, k[s], region)
+        rhs_into(
+            t + C[s] * h, _stage_state(y, h, k, A[s], s, work), thrust_on, p, k[s], region, memory
+        )
     dy = np.zeros(n)
     for j in range(N_STAGES):
         b = B[j]
@@ -86,7 +88,7 @@ def _step(t, y, f, h, thrust_on, p, k, work, region):
     y_new = np.empty(n)
     for i in range(n):
         y_new[i] = y[i] + h * dy[i]
-    rhs_into(t + h, y_new, thrust_on, p, k[N_STAGES], region)
+    rhs_into(t + h, y_new, thrust_on, p, k[N_STAGES], region, memory)
     return y_new
 
 
@@ -112,12 +114,12 @@ def _error_norm(k, h, y, y_new, rtol, atol):
 
 
 @njit(cache=True)
-def _dense(t, y_old, y_new, h, thrust_on, p, k, work, region):
+def _dense(t, y_old, y_new, h, thrust_on, p, k, work, region, memory):
     """Coefficients ``F`` (7, n) of the continuous extension on the step just taken."""
     n = y_old.size
     for s in range(3):
         stage = _stage_state(y_old, h, k, A_EXTRA[s], N_STAGES + 1 + s, work)
-        rhs_into(t + C_EXTRA[s] * h, stage, thrust_on, p, k[N_STAGES + 1 + s], region)
+        rhs_into(t + C_EXTRA[s] * h, stage, thrust_on, p, k[N_STAGES + 1 + s], region, memory)
     big_f = np.empty((INTERPOLATOR_POWER, n))
     delta = y_new - y_old
     big_f[0] = delta
@@ -151,10 +153,13 @@ def integrate_segment(
     offset,
     max_steps,
     region,
+    memory,
     stiff_after=0,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event, the joint held in
-    ``region``'s law (:func:`slenderflight.joints.joint_moment`).
+    ``region``'s law (:func:`slenderflight.joints.joint_moment`) with the law's ``memory``.
+    ``levels`` (row 0 the levels, row 1 the kinds) and ``directions`` are the joint law's
+    watched events (:func:`slenderflight.joints.law.watch_into`).
 
     With ``stiff_after > 0`` Hairer's stiffness test runs after every accepted step
     (``h * |lambda| ~ h |f(y_new) - f(y_12)| / |y_new - y_12|`` above 6.1, the stability
@@ -172,6 +177,7 @@ def integrate_segment(
     """
     n = y0.size
     direction = event_directions(directions)
+    ctx = (thrust_on, region, memory)
     apo_t, apo_y = apogee_buffers(n)
     n_apo = 0
     ks = np.empty((N_STAGES + 4, n))
@@ -179,15 +185,15 @@ def integrate_segment(
     no_dense = np.empty((0, 0))  # steps without a sample or a sign change build no extension
     t = t0
     y = y0.copy()
-    f = rhs(t, y, thrust_on, p, region)
+    f = rhs(t, y, thrust_on, p, region, memory)
     n_rhs = 1
     span = t_bound - t0
     if first_step > 0.0:
         h = first_step
     else:
-        h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7, region)
+        h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7, region, memory)
         n_rhs += 1
-    g_old = event_values(y, p, limits, levels, offset)
+    g_old = event_values(t, y, ctx, p, limits, levels, offset)
     steps = 0
     stiff_count = 0
     non_stiff = 0
@@ -204,7 +210,7 @@ def integrate_segment(
             if t_new > t_bound:
                 t_new = t_bound
             h_step = t_new - t
-            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work, region)
+            y_new = _step(t, y, f, h_step, thrust_on, p, ks, work, region, memory)
             n_rhs += N_STAGES
             err = _error_norm(ks, h_step, y, y_new, rtol, atol)
             if not math.isfinite(err):
@@ -232,14 +238,14 @@ def integrate_segment(
                 non_stiff += 1
                 if non_stiff == NON_STIFF_RESET:
                     stiff_count = 0
-        g_new = event_values(y_new, p, limits, levels, offset)
+        g_new = event_values(t_new, y_new, ctx, p, limits, levels, offset)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         crossing = any_crossed(g_old, g_new, direction) or may_graze(
             y, y_new, direction, levels, offset
         )
         big_f = no_dense
         if has_sample or crossing:
-            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work, region)
+            big_f = _dense(t, y, y_new, h_step, thrust_on, p, ks, work, region, memory)
             n_rhs += 3
         k_sample, n_apo, hit, t_hit, x_hit = after_step(
             DOP853_DENSE,
@@ -259,6 +265,7 @@ def integrate_segment(
             apo_t,
             apo_y,
             n_apo,
+            ctx,
             p,
             limits,
             levels,

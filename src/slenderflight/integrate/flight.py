@@ -34,7 +34,15 @@ from numba import njit
 
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, radau
 from slenderflight.integrate.common import MAX_APOGEES
-from slenderflight.joints import region_of, watch_into
+from slenderflight.joints.law import (
+    DECIDE,
+    compose,
+    mode_of,
+    region_of,
+    stuck,
+    watch_into,
+)
+from slenderflight.joints.stick import decide, held
 
 # methods; AUTO flies DOP853 and goes over to Radau for the rest of a segment where DOP853's
 # step is held by stability (its stiffness test), back to DOP853 at the next restart
@@ -65,25 +73,46 @@ def restart_step(span):
 
 
 @njit(cache=True)
-def joint_region(y, p):
-    """The joint region of state ``y`` (deflection from the neutral angle and its rate)."""
+def joint_region(y, p, region):
+    """The spring's region of state ``y`` (deflection from the neutral angle and its rate),
+    with ``region``'s slider mode (the slider keeps its mode through a restart)."""
     nd = y.size // 2
-    return region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_law)
+    spring = region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_law)
+    if stuck(region, p.joint_slip):  # held: its deflection, and so its spring, are fixed
+        return region
+    return compose(spring, mode_of(region))
 
 
 @njit(cache=True)
-def _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y):
+def _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y, ev_memory, memory):
     ev_t[n_ev] = t
     ev_kind[n_ev] = kind
     ev_region[n_ev] = region
     ev_y[n_ev] = y
+    ev_memory[n_ev] = memory
     return n_ev + 1
 
 
 @njit(cache=True)
-def _out(code, t, y, thrust_on, region, n_switches, h, k_sample, n_ev, n_rhs, mode, n_implicit):
+def _out(
+    code, t, y, thrust_on, region, memory, n_switches, h, k_sample, n_ev, n_rhs, mode, n_implicit
+):
     """What :func:`fly` returns (one place for the tuple)."""
-    return code, t, y, thrust_on, region, n_switches, h, k_sample, n_ev, n_rhs, mode, n_implicit
+    return (
+        code,
+        t,
+        y,
+        thrust_on,
+        region,
+        memory,
+        n_switches,
+        h,
+        k_sample,
+        n_ev,
+        n_rhs,
+        mode,
+        n_implicit,
+    )
 
 
 @njit(cache=True, nogil=True)
@@ -94,6 +123,7 @@ def fly(
     y,
     thrust_on,
     region,
+    memory,
     n_switches,
     first_step,
     t_max,
@@ -109,6 +139,7 @@ def fly(
     ev_kind,
     ev_region,
     ev_y,
+    ev_memory,
     n_ev,
     max_steps,
     max_evaluations,
@@ -116,7 +147,8 @@ def fly(
 ):
     """Fly from ``(t, y)`` until the flight ends or a pause; see the module docstring.
 
-    ``thrust_on`` (1.0 or 0.0), ``region``, ``n_switches``, ``first_step`` (0: the
+    ``thrust_on`` (1.0 or 0.0), ``region`` and ``memory`` (the joint law's region code and
+    memory: :mod:`slenderflight.joints.law`), ``n_switches``, ``first_step`` (0: the
     kernel's own initial step) and ``mode`` (with AUTO: EXPLICIT, IMPLICIT or
     EXPLICIT_ONLY for the current segment; 0 otherwise) are the state between segments.
     Samples go into ``out_y`` from row ``k_sample`` on; events into ``ev_*`` from index
@@ -128,17 +160,25 @@ def fly(
     in the segment so far, Radau flies the rest of the segment (IMPLICIT), else DOP853 does,
     without the test (EXPLICIT_ONLY). Every restart (a contact, burn-out) starts afresh.
 
-    Returns ``(code, t, y, thrust_on, region, n_switches, first_step, k_sample, n_ev,
-    n_rhs, mode, n_implicit)``: ``code`` is PAUSED or EVENTS_FULL (call again with the
+    A slider's event whose next region is decided there (a rate's zero, a stuck joint's
+    break-away) asks :func:`slenderflight.joints.stick.decide`; entering the stuck mode,
+    the joint's rate is set to zero by the constraint's impulse
+    (:func:`slenderflight.joints.stick.held`). Every event records the law's memory in
+    ``ev_memory``.
+
+    Returns ``(code, t, y, thrust_on, region, memory, n_switches, first_step, k_sample,
+    n_ev, n_rhs, mode, n_implicit)``: ``code`` is PAUSED or EVENTS_FULL (call again with the
     returned state) or how the flight ended (IMPACT, LIMIT, MAX_TIME, MAX_SWITCHES,
     FAILED); ``n_rhs`` counts the evaluations of this call, ``n_implicit`` the segments
     this call handed to Radau after a trial.
     """
     offset = p.joint_offset
     law = p.joint_law
-    levels = np.empty(2)
-    directions = np.empty(2)
-    nexts = np.empty(2, dtype=np.int64)
+    slip = p.joint_slip
+    levels = np.empty(4)
+    directions = np.empty(4)
+    kinds = np.empty(4, dtype=np.int64)
+    nexts = np.empty(4, dtype=np.int64)
     n_rhs = 0
     n_implicit = 0
     if mode == TRIAL:  # a trial is not resumed: the segment starts afresh
@@ -157,7 +197,12 @@ def fly(
             h_out = first_step
             break
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
-        n_watch = watch_into(region, law, levels, directions, nexts)
+        watched_region = region
+        n_watch = watch_into(region, law, slip, memory, levels, directions, kinds, nexts)
+        watched = np.empty((2, n_watch))
+        for b in range(n_watch):
+            watched[0, b] = levels[b]
+            watched[1, b] = kinds[b]
         implicit = method == RADAU or (method == AUTO and (mode == TRIAL or mode == IMPLICIT))
         args = (
             t,
@@ -172,11 +217,12 @@ def fly(
             k_sample,
             out_y,
             limits,
-            levels[:n_watch].copy(),
+            watched,
             directions[:n_watch].copy(),
             offset,
             TRIAL_STEPS if mode == TRIAL else max_steps,
             region,
+            memory,
         )
         if implicit:
             res = radau.integrate_segment(*args)
@@ -187,13 +233,25 @@ def fly(
         n_rhs += seg_rhs
         for a in range(n_apo):
             n_ev = _record(
-                ev_t, ev_kind, ev_region, ev_y, n_ev, apo_t[a], EV_APOGEE, region, apo_y[a]
+                ev_t,
+                ev_kind,
+                ev_region,
+                ev_y,
+                n_ev,
+                apo_t[a],
+                EV_APOGEE,
+                region,
+                apo_y[a],
+                ev_memory,
+                memory,
             )
         t = t_end
         y = y_end.copy()
         h_out = last_h
         if seg_code == 1:
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_FAILED, region, y)
+            n_ev = _record(
+                ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_FAILED, region, y, ev_memory, memory
+            )
             code = FAILED
         elif seg_code == 3:  # DOP853 held by stability: try Radau on the rest of the segment
             explicit_rate = (t - seg_t0) / max(n_rhs - seg_rhs0, 1)
@@ -213,14 +271,33 @@ def fly(
             code = PAUSED
         elif event == GROUND or event == VALIDITY:
             kind = EV_IMPACT if event == GROUND else EV_LIMIT
-            n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y)
+            n_ev = _record(
+                ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y, ev_memory, memory
+            )
             code = IMPACT if event == GROUND else LIMIT
         else:  # a restart: a contact or burn-out; the next segment starts with DOP853 again
             mode = EXPLICIT
             seg_t0, seg_rhs0 = t, n_rhs
             if event >= FIRST_BOUNDARY:
-                region = nexts[event - FIRST_BOUNDARY]
-                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_CONTACT, region, y)
+                b = event - FIRST_BOUNDARY
+                region = nexts[b]
+                if region == DECIDE:  # a slider's event: its law decides
+                    region, memory = decide(kinds[b], watched_region, t, y, thrust_on, p, memory)
+                if stuck(region, slip):
+                    y = held(t, y, thrust_on, p, region, memory)
+                n_ev = _record(
+                    ev_t,
+                    ev_kind,
+                    ev_region,
+                    ev_y,
+                    n_ev,
+                    t,
+                    EV_CONTACT,
+                    region,
+                    y,
+                    ev_memory,
+                    memory,
+                )
                 first_step = restart_step(t_bound - t)
                 n_switches += 1
                 if n_switches > max_switches:
@@ -228,12 +305,38 @@ def fly(
                     h_out = first_step
             elif thrust_on > 0.0 and t_bound == burn and burn < t_max:  # burn-out
                 thrust_on = 0.0
-                region = joint_region(y, p)
-                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_BURNOUT, region, y)
+                region = joint_region(y, p, region)
+                n_ev = _record(
+                    ev_t,
+                    ev_kind,
+                    ev_region,
+                    ev_y,
+                    n_ev,
+                    t,
+                    EV_BURNOUT,
+                    region,
+                    y,
+                    ev_memory,
+                    memory,
+                )
                 first_step = restart_step(t_max - t)
             else:  # max_time
-                n_ev = _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y)
+                n_ev = _record(
+                    ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y, ev_memory, memory
+                )
                 code = MAX_TIME
     return _out(
-        code, t, y, thrust_on, region, n_switches, h_out, k_sample, n_ev, n_rhs, mode, n_implicit
+        code,
+        t,
+        y,
+        thrust_on,
+        region,
+        memory,
+        n_switches,
+        h_out,
+        k_sample,
+        n_ev,
+        n_rhs,
+        mode,
+        n_implicit,
     )

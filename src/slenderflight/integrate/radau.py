@@ -148,7 +148,7 @@ def lu_solve(lu, piv, b):
 
 
 @njit(cache=True)
-def jacobian(t, y, thrust_on, p, region=EXACT):
+def jacobian(t, y, thrust_on, p, region=EXACT, memory=0.0):
     """``d rhs / d y`` by the complex step, column by column (exact to round-off)."""
     n = y.size
     jac = np.empty((n, n))
@@ -157,7 +157,7 @@ def jacobian(t, y, thrust_on, p, region=EXACT):
         for i in range(n):
             yc[i] = y[i]
         yc[k] = y[k] + 1j * COMPLEX_STEP
-        column = rhs(t, yc, thrust_on, p, region)
+        column = rhs(t, yc, thrust_on, p, region, memory)
         for i in range(n):
             jac[i, k] = column[i].imag / COMPLEX_STEP
     return jac
@@ -181,7 +181,7 @@ def _iteration_matrices(jac, h):
 
 @njit(cache=True)
 def _solve_collocation(
-    t, y, h, z0, scale, tol, lu_r, piv_r, lu_c, piv_c, thrust_on, p, work, region
+    t, y, h, z0, scale, tol, lu_r, piv_r, lu_c, piv_c, thrust_on, p, work, region, memory
 ):
     """Simplified Newton iterations for the stage increments ``Z`` (3, n).
 
@@ -208,7 +208,7 @@ def _solve_collocation(
         for i in range(3):
             for c in range(n):
                 work[c] = y[c] + z[i, c]
-            f[i] = rhs(t + C[i] * h, work, thrust_on, p, region)
+            f[i] = rhs(t + C[i] * h, work, thrust_on, p, region, memory)
             evaluations += 1
             for c in range(n):
                 if not math.isfinite(f[i, c]):
@@ -283,27 +283,29 @@ def integrate_segment(
     offset,
     max_steps,
     region,
+    memory,
 ):
     """Integrate from ``t0`` to ``t_bound`` or the first terminal event; the signature and
     returns of :func:`slenderflight.integrate.dop853.integrate_segment`."""
     n = y0.size
     direction = event_directions(directions)
+    ctx = (thrust_on, region, memory)
     apo_t, apo_y = apogee_buffers(n)
     n_apo = 0
     work = np.empty(n)
     newton_tol = max(10.0 * EPS / rtol, min(0.03, rtol**0.5))
     t = t0
     y = y0.copy()
-    f = rhs(t, y, thrust_on, p, region)
+    f = rhs(t, y, thrust_on, p, region, memory)
     n_rhs = 1
     if first_step > 0.0:
         h_abs = first_step
     else:
-        h_abs = initial_step(t, y, f, thrust_on, p, rtol, atol, t_bound - t0, 3, region)
+        h_abs = initial_step(t, y, f, thrust_on, p, rtol, atol, t_bound - t0, 3, region, memory)
         n_rhs += 1
     h_abs_old = -1.0
     err_old = -1.0
-    jac = jacobian(t, y, thrust_on, p, region)
+    jac = jacobian(t, y, thrust_on, p, region, memory)
     n_rhs += n
     current_jac = True
     lu_r, piv_r, lu_c, piv_c = _iteration_matrices(jac, 1.0)  # types only; not valid yet
@@ -315,7 +317,7 @@ def integrate_segment(
     y_old = y
     h_old = 1.0
     z0 = np.zeros((3, n))
-    g_old = event_values(y, p, limits, levels, offset)
+    g_old = event_values(t, y, ctx, p, limits, levels, offset)
     steps = 0
     while t < t_bound:
         steps += 1
@@ -365,12 +367,13 @@ def integrate_segment(
                     p,
                     work,
                     region,
+                    memory,
                 )
                 n_rhs += used
                 if not converged:
                     if current_jac:
                         break
-                    jac = jacobian(t, y, thrust_on, p, region)
+                    jac = jacobian(t, y, thrust_on, p, region, memory)
                     n_rhs += n
                     current_jac = True
                     lu_valid = False
@@ -385,7 +388,7 @@ def integrate_segment(
             err = rms_norm(error, scale)
             safety = 0.9 * (2 * NEWTON_MAXITER + 1) / (2 * NEWTON_MAXITER + iterations)
             if rejected and err > 1.0:
-                error = lu_solve(lu_r, piv_r, rhs(t, y + error, thrust_on, p, region) + ze)
+                error = lu_solve(lu_r, piv_r, rhs(t, y + error, thrust_on, p, region, memory) + ze)
                 n_rhs += 1
                 err = rms_norm(error, scale)
             if not math.isfinite(err):
@@ -406,10 +409,10 @@ def integrate_segment(
             factor = 1.0
         else:
             lu_valid = False
-        f_new = rhs(t_new, y_new, thrust_on, p, region)
+        f_new = rhs(t_new, y_new, thrust_on, p, region, memory)
         n_rhs += 1
         if recompute_jac:
-            jac = jacobian(t_new, y_new, thrust_on, p, region)
+            jac = jacobian(t_new, y_new, thrust_on, p, region, memory)
             n_rhs += n
             current_jac = True
         else:
@@ -421,7 +424,7 @@ def integrate_segment(
             dense[k] = P[0, k] * z[0] + P[1, k] * z[1] + P[2, k] * z[2]
         have_dense = True
         t_old, y_old, h_old = t, y, h
-        g_new = event_values(y_new, p, limits, levels, offset)
+        g_new = event_values(t_new, y_new, ctx, p, limits, levels, offset)
         k_sample, n_apo, hit, t_hit, x_hit = after_step(
             COLLOCATION,
             dense,
@@ -440,6 +443,7 @@ def integrate_segment(
             apo_t,
             apo_y,
             n_apo,
+            ctx,
             p,
             limits,
             levels,

@@ -25,7 +25,21 @@ region, except for a linear spring, whose one region is always in contact.
 
 Everything is read from one table (rows ``BREAKS`` ... ``HUNT``, ``m + 1`` columns) built by
 :func:`slenderflight.joints.piecewise.PiecewiseLinear.table`; its last ``BREAKS`` column
-holds the home region's index. This module is the one place that evaluates the law.
+holds the home region's index.
+
+**Laws with a slider** (``slip``, the array ``[M_c, M_s, k_h, M_y]``): Coulomb friction in
+parallel with the spring (``M_c > 0``: kinetic moment ``M_c``, static ``M_s``), or a
+hysteretic element (``k_h > 0``: a spring ``k_h`` in series with a slider of strength
+``M_y``, the elastic-perfectly-plastic Jenkins element). Their state is a *mode*: 0 stuck
+(friction) or elastic (hysteresis), ``+-1`` slipping in that direction; the hysteretic
+element also keeps a *memory*, its slider's position ``s`` (its moment is
+``k_h (delta - s)`` while elastic). A region code is ``spring + MODE_STRIDE * mode``
+(:func:`compose`); without a slider the mode is always 0 and the code is the spring's.
+While stuck the kernel holds ``delta_dot = 0`` as a constraint (the rigid joint's fold);
+the watched events are then its break-away (``STICK``: the moment the constraint needs
+reaches ``M_s``), and while slipping the rate's zero (``RATE``), besides the breakpoints
+and, for the elastic hysteretic element, its yield levels ``s +- M_y / k_h``. This module
+is the one place that evaluates the law.
 """
 
 from __future__ import annotations
@@ -39,6 +53,75 @@ EXACT = 1 << 20
 #: rows of the law table
 BREAKS, SLOPE, X_REF, M_REF, E_REF, DASHPOT, HUNT = range(7)
 N_ROWS = 7
+#: entries of the slider array: friction's kinetic and static moments, the hysteretic
+#: element's stiffness and yield moment
+KINETIC, STATIC, HYSTERESIS_STIFFNESS, YIELD = range(4)
+#: a region code is ``spring + MODE_STRIDE * mode`` (|spring| < MODE_STRIDE / 2)
+MODE_STRIDE = 64
+#: kinds of watched event: a deflection level, a rate level, the stuck joint's break-away
+DEFLECTION, RATE, STICK = 0, 1, 2
+#: ``nexts`` entry of an event whose next region is decided at the event
+DECIDE = -(1 << 30)
+
+
+@njit(cache=True)
+def mode_of(region):
+    """The slider's mode of a region code (0 without a slider)."""
+    return (region + MODE_STRIDE // 2) // MODE_STRIDE
+
+
+@njit(cache=True)
+def spring_of(region):
+    """The spring's region of a region code."""
+    return region - MODE_STRIDE * mode_of(region)
+
+
+@njit(cache=True)
+def compose(spring, mode):
+    """The region code of a spring region and a slider mode."""
+    return spring + MODE_STRIDE * mode
+
+
+@njit(cache=True)
+def has_slider(slip):
+    """True for a law with friction or a hysteretic element."""
+    return slip[KINETIC] > 0.0 or slip[HYSTERESIS_STIFFNESS] > 0.0
+
+
+@njit(cache=True)
+def stuck(region, slip):
+    """True when friction holds the joint (the constraint ``delta_dot = 0``)."""
+    return region != EXACT and slip[KINETIC] > 0.0 and mode_of(region) == 0
+
+
+@njit(cache=True)
+def slip_moment(delta, rate, slip, region, memory):
+    """The slider's moment [N m], acting as the spring's does (``+M`` on the forward
+    section): friction ``mode * M_c`` while slipping (0 while stuck: the constraint holds
+    the joint), the hysteretic element's ``k_h (delta - s)`` while elastic and
+    ``mode * M_y`` while yielding. ``EXACT`` takes friction's direction from the rate and
+    clips the hysteretic moment to ``+-M_y`` (no mode held: energy, linearisation)."""
+    if slip[KINETIC] > 0.0:
+        if region == EXACT:
+            if rate.real > 0.0:
+                return slip[KINETIC] + 0.0 * rate
+            if rate.real < 0.0:
+                return -slip[KINETIC] + 0.0 * rate
+            return 0.0 * rate
+        return mode_of(region) * slip[KINETIC] + 0.0 * rate
+    if slip[HYSTERESIS_STIFFNESS] > 0.0:
+        elastic = slip[HYSTERESIS_STIFFNESS] * (delta - memory)
+        if region == EXACT:
+            if elastic.real > slip[YIELD]:
+                return slip[YIELD] + 0.0 * delta
+            if elastic.real < -slip[YIELD]:
+                return -slip[YIELD] + 0.0 * delta
+            return elastic
+        mode = mode_of(region)
+        if mode == 0:
+            return elastic
+        return mode * slip[YIELD] + 0.0 * delta
+    return 0.0 * rate
 
 
 @njit(cache=True)
@@ -132,40 +215,66 @@ def regions_of(delta: np.ndarray, delta_rate: np.ndarray, law: np.ndarray) -> np
 
 
 @njit(cache=True)
-def watch_into(region, law, levels, directions, nexts):
-    """The region boundaries to watch from ``region``, written into ``levels`` (the
-    deflection at the boundary), ``directions`` (+1 when ``delta`` increases through it)
-    and ``nexts`` (the region entered), the upper one first; returns how many (0, 1 or
-    2)."""
+def watch_into(region, law, slip, memory, levels, directions, kinds, nexts):
+    """The events to watch from ``region``, written into ``levels`` (the deflection or rate
+    at the event, or the static moment), ``directions`` (+1 when the event's function
+    increases through it), ``kinds`` (DEFLECTION, RATE or STICK) and ``nexts`` (the region
+    entered, or DECIDE); the spring's upper breakpoint first. Returns how many (up to 4)."""
+    spring = spring_of(region)
+    mode = mode_of(region)
+    if stuck(region, slip):  # held: only its break-away
+        levels[0], directions[0], kinds[0], nexts[0] = slip[STATIC], 1.0, STICK, DECIDE
+        return 1
     n_breaks = law.shape[1] - 1
-    i = region + home_index(law)
+    i = spring + home_index(law)
     count = 0
     if i < n_breaks:
-        levels[count], directions[count], nexts[count] = law[BREAKS, i], 1.0, region + 1
+        levels[count], directions[count] = law[BREAKS, i], 1.0
+        kinds[count], nexts[count] = DEFLECTION, compose(spring + 1, mode)
         count += 1
     if i > 0:
-        levels[count], directions[count], nexts[count] = law[BREAKS, i - 1], -1.0, region - 1
+        levels[count], directions[count] = law[BREAKS, i - 1], -1.0
+        kinds[count], nexts[count] = DEFLECTION, compose(spring - 1, mode)
+        count += 1
+    if slip[HYSTERESIS_STIFFNESS] > 0.0 and mode == 0:  # elastic: the yield levels
+        reach = slip[YIELD] / slip[HYSTERESIS_STIFFNESS]
+        levels[count], directions[count] = memory + reach, 1.0
+        kinds[count], nexts[count] = DEFLECTION, compose(spring, 1)
+        levels[count + 1], directions[count + 1] = memory - reach, -1.0
+        kinds[count + 1], nexts[count + 1] = DEFLECTION, compose(spring, -1)
+        count += 2
+    elif has_slider(slip):  # slipping: until the rate is zero
+        levels[count], directions[count] = 0.0, -float(mode)
+        kinds[count], nexts[count] = RATE, DECIDE
         count += 1
     return count
 
 
 def boundaries(region: int, law: np.ndarray) -> list[tuple[float, int, int]]:
-    """Region boundaries to watch: ``(delta_at_boundary, crossing_direction, next_region)``
-    (the rule of :func:`watch_into`, as a list).
+    """The spring's breakpoints to watch from ``region``: ``(delta_at_boundary,
+    crossing_direction, next_region)`` (the rule of :func:`watch_into` for a law without a
+    slider, as a list; the SciPy reference flies only those).
 
     ``crossing_direction`` is +1 when ``delta`` increases through the boundary.
     """
-    levels, directions = np.empty(2), np.empty(2)
-    nexts = np.empty(2, dtype=np.int64)
-    count = watch_into(int(region), law, levels, directions, nexts)
+    levels, directions = np.empty(4), np.empty(4)
+    kinds, nexts = np.empty(4, dtype=np.int64), np.empty(4, dtype=np.int64)
+    count = watch_into(int(region), law, np.zeros(4), 0.0, levels, directions, kinds, nexts)
     return [(float(levels[i]), int(directions[i]), int(nexts[i])) for i in range(count)]
 
 
-def region_name(region: int) -> str:
+def region_name(region: int, friction: bool = False) -> str:
     """Readable name of a region: 'slack' (the home region), 'lower' and 'upper' next to it,
-    'lower2', 'upper2' ... beyond."""
+    'lower2', 'upper2' ... beyond; with a slider slipping ', slipping +' or ', slipping -',
+    and with friction holding the joint ', stuck'."""
     region = int(region)
-    if region == 0:
-        return "slack"
-    side = "upper" if region > 0 else "lower"
-    return side if abs(region) == 1 else f"{side}{abs(region)}"
+    mode = int(mode_of(region))
+    spring = region - MODE_STRIDE * mode
+    if spring == 0:
+        name = "slack"
+    else:
+        side = "upper" if spring > 0 else "lower"
+        name = side if abs(spring) == 1 else f"{side}{abs(spring)}"
+    if mode:
+        return f"{name}, slipping {'+' if mode > 0 else '-'}"
+    return f"{name}, stuck" if friction else name

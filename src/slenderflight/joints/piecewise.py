@@ -189,3 +189,24 @@ def tangent(table: np.ndarray, region: int) -> tuple[float, float]:
     if not 0 <= i < table.shape[1]:
         raise ValueError(f"the joint law has no region {region}")
     return float(table[SLOPE, i]), float(table[DASHPOT, i])
+
+
+def law_states(joint) -> dict[str, int]:
+    """The bounds a stability analysis reports for a validated joint: the spring's
+    (:meth:`PiecewiseLinear.tangent_states`), and with a slider each of them "sliding" plus
+    one "stuck" (friction: the joint held, theta2 moving with theta1), or each "elastic"
+    (the hysteretic element's stiffness added) and "yielding" (hysteresis). Names map to
+    region codes (:func:`slenderflight.joints.law.compose`)."""
+    from slenderflight.joints.law import compose
+
+    spring = law_of(joint).tangent_states()
+    if joint.law == "friction":
+        states = {f"{name}, sliding": compose(code, 1) for name, code in spring.items()}
+        return {**states, "stuck": compose(0, 0)}
+    if joint.law == "hysteresis":
+        states = {}
+        for name, code in spring.items():
+            states[f"{name}, elastic"] = compose(code, 0)
+            states[f"{name}, yielding"] = compose(code, 1)
+        return states
+    return spring
