@@ -9,7 +9,11 @@ contacts). Variants of it:
 * ``mach+wind``  - ISA, a drag table and lift factors over Mach, a wind profile;
 * ``burn-off``   - a thrust curve and 40 kg of propellant burning off the aft section;
 * ``gust``       - a 1 - cos gust long enough that some strip is in it the whole span;
-* ``all``        - all of them.
+* ``all``        - all of them;
+* ``bilinear``, ``hunt-crossley``, ``friction``, ``hysteresis`` - the default with another
+  joint law (a residual stiffness in the band; Hunt-Crossley contact damping; Coulomb
+  friction M_c = 40, M_s = 60 N m; a hysteretic element k_h = 2e5 N m/rad, M_y = 100 N m):
+  their flights differ, so their evaluations do too.
 
 Printed for each: the median wall time of ``--repeats`` flights, right-hand-side
 evaluations, microseconds per evaluation, and that over the default's, measured in the same
@@ -56,6 +60,27 @@ def variants(span: float) -> dict[str, dict]:
     gust = {"gusts": [{"start": -10.0, "length": 1e4, "amplitude": 5.0, "across": "altitude"}]}
     out = {"default": {}, "mach+wind": mach, "burn-off": burn, "gust": gust}
     out["all"] = {**mach, **burn, **gust}
+    joint = base["joint"]
+    out["bilinear"] = {"joint": {**joint, "inner_stiffness": 5.0e4}}
+    out["hunt-crossley"] = {
+        "joint": {**joint, "contact": "hunt-crossley", "contact_damping": 1.0e6}
+    }
+    out["friction"] = {
+        "joint": {
+            **joint,
+            "law": "friction",
+            "friction_moment": 40.0,
+            "static_friction_moment": 60.0,
+        }
+    }
+    out["hysteresis"] = {
+        "joint": {
+            **joint,
+            "law": "hysteresis",
+            "hysteresis_stiffness": 2.0e5,
+            "yield_moment": 100.0,
+        }
+    }
     return {name: {**base, **changes} for name, changes in out.items()}
 
 
@@ -75,7 +100,7 @@ def main() -> None:
     for name, data in variants(args.span).items():
         case = build(data)
         if case is None:
-            print(f"{name:<10} skipped (not in this version)")
+            print(f"{name:<14} skipped (not in this version)")
             continue
         model = sf.assemble(case)
         sf.simulate(model, rtol=RTOL, atol=RTOL)  # compile, warm
@@ -89,10 +114,10 @@ def main() -> None:
         rows.append((name, wall, traj.n_rhs, abs(traj.y[-1, 0] - ref.y[-1, 0])))
     per0 = rows[0][1] / rows[0][2]
     print(f"span {args.span:g} s, rtol {RTOL:g}, median of {args.repeats}")
-    print(f"{'variant':<10} {'wall s':>8} {'rhs':>9} {'us/rhs':>8} {'x default':>10} {'dX m':>9}")
+    print(f"{'variant':<14} {'wall s':>8} {'rhs':>9} {'us/rhs':>8} {'x default':>10} {'dX m':>9}")
     for name, wall, n_rhs, err in rows:
         per = wall / n_rhs
-        print(f"{name:<10} {wall:8.3f} {n_rhs:9d} {1e6 * per:8.3f} {per / per0:10.3f} {err:9.1e}")
+        print(f"{name:<14} {wall:8.3f} {n_rhs:9d} {1e6 * per:8.3f} {per / per0:10.3f} {err:9.1e}")
 
 
 if __name__ == "__main__":

@@ -40,6 +40,7 @@ import numpy as np
 
 from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
+from slenderflight.joints.law import FRICTION, HYSTERESIS, NO_SLIDER
 from slenderflight.joints.piecewise import law_of
 from slenderflight.modes import SectionModes, section_modes
 from slenderflight.propulsion import running_impulse
@@ -103,6 +104,7 @@ class ModelArrays(NamedTuple):
     joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
     joint_law: np.ndarray  # (7, regions) the piecewise-linear law (joints.law's rows)
     joint_slip: np.ndarray  # (4,) its slider: friction M_c, M_s; hysteresis k_h, M_y
+    joint_slider: float  # joints.law NO_SLIDER, FRICTION or HYSTERESIS
     joint_offset: float
     joint_damping: float
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
@@ -480,6 +482,9 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         # a rigid joint: no spring and no breakpoint (its deflection stays 0)
         joint_law=law_of(case.joint).table(),  # its restitution's dashpot set below
         joint_slip=np.array(case.joint.slider, dtype=float),
+        joint_slider={"friction": FRICTION, "hysteresis": HYSTERESIS}.get(
+            case.joint.law, NO_SLIDER
+        ),
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
         thrust_table=np.stack(

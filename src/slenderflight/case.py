@@ -470,11 +470,12 @@ class Joint(_Strict):
             "friction": ("friction_moment", "static_friction_moment"),
             "hysteresis": ("hysteresis_stiffness", "yield_moment"),
         }
+        defaults = {"static_friction_moment": None}
         for law, names in fields.items():
             if self.law == law:
                 continue
             for name in names:
-                if getattr(self, name):
+                if getattr(self, name) != defaults.get(name, 0.0):
                     raise field_error(name, f'belongs to law = "{law}"')
         if self.law == "friction":
             if self.friction_moment <= 0.0:
@@ -526,6 +527,23 @@ class Joint(_Strict):
             )
         if all(k == 0.0 for k in self.stiffnesses):
             raise field_error("stiffnesses", "at least one region needs a stiffness > 0")
+        damped = self.contact_damping > 0.0 or self.restitution < 1.0
+        if (damped or self.contact == "hunt-crossley") and breaks:
+            # the contact damping acts outside the region holding zero deflection: it must
+            # be the band between the stops, inside them and the softest
+            if 0.0 in breaks:
+                raise field_error(
+                    "breakpoints_deg",
+                    "with contact damping, zero deflection must lie inside a region (the band "
+                    "between the stops), not on a breakpoint",
+                )
+            home = sum(1 for b in breaks if b < 0.0)
+            if self.stiffnesses[home] > min(self.stiffnesses):
+                raise field_error(
+                    "stiffnesses",
+                    "with contact damping, the region holding zero deflection (the band "
+                    "between the stops, where the damping does not act) must be the softest",
+                )
 
     def _rigid_only(self) -> Joint:
         given = [

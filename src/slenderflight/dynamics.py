@@ -22,13 +22,13 @@ from numba.extending import intrinsic
 from slenderflight.atmosphere import density_at, table_at, wind_at
 from slenderflight.joints.law import (
     EXACT,
-    contact_moment,
-    has_slider,
+    FRICTION,
+    NO_SLIDER,
     joint_energy,
-    joint_moment,
+    mode_of,
     slip_moment,
+    spring_and_contact,
     spring_of,
-    stuck,
 )
 from slenderflight.propulsion import burn_state
 
@@ -214,11 +214,13 @@ def _fill(t, y, thrust_on, p, mass, f, region, memory):
     # joint spring and damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
     rate = qd[3] - qd[2]
-    spring = region if region == EXACT else spring_of(region)
-    m_joint = joint_moment(delta, p.joint_law, spring)
+    spring = region
+    if p.joint_slider != NO_SLIDER and region != EXACT:
+        spring = spring_of(region)
+    m_joint, m_contact = spring_and_contact(delta, rate, p.joint_law, spring)
     m_joint += p.joint_damping * rate
-    m_joint += contact_moment(delta, rate, p.joint_law, spring)
-    if has_slider(p.joint_slip):
+    m_joint += m_contact
+    if p.joint_slider != NO_SLIDER:
         m_joint += slip_moment(delta, rate, p.joint_slip, region, memory)
     f[2] += m_joint
     f[3] -= m_joint
@@ -498,7 +500,9 @@ def rhs_into(t, y, thrust_on, p, out, region=EXACT, memory=0.0):
             mass[i, k] = 0.0
     _fill(t, y, thrust_on, p, mass, f, region, memory)
     # a rigid joint, or one friction holds: the constraint theta2'' = theta1''
-    held = p.joint_rigid > 0.0 or stuck(region, p.joint_slip)
+    held = p.joint_rigid > 0.0 or (
+        p.joint_slider == FRICTION and region != EXACT and mode_of(region) == 0
+    )
     if held:
         _constrain_rigid_joint(mass, f)
     _cholesky_solve(mass, f)

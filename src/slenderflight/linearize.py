@@ -121,8 +121,10 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
             k += float(slip[HYSTERESIS_STIFFNESS])
         return k, dashpot
     k_default, dashpot = tangent(table, default_region(table))
+    slip = model.arrays.joint_slip
     if joint_stiffness is None:
-        return k_default, dashpot
+        # a hysteretic element elastic: the small motions about straight flight
+        return k_default + float(slip[HYSTERESIS_STIFFNESS]), dashpot
     k_joint = float(joint_stiffness)
     if not k_joint >= 0.0:
         raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")

@@ -523,14 +523,23 @@ def _damping_section(rep) -> list[str]:
             f"{damped['coast_slack_mean_s'].min():.3g} .. "
             f"{damped['coast_slack_mean_s'].max():.3g} s, with at most "
             f"{int(damped['switches_max'].max())} switches in a flight against "
-            f"{int(elastic['switches_max'].max())}. The range still falls into the families "
-            f"of the limit ridden ({damped['range_min_m'].min():.4g} .. "
-            f"{damped['range_max_m'].max():.4g} m); "
+            f"{int(elastic['switches_max'].max())}. The range still follows the limit "
+            f"ridden ({_families(rep.damping_flights())}); "
             f"{int(damped['limit_as_elastic'].sum())} of {int(damped['flights'].sum())} "
             "damped flights ride the limit they ride with elastic stops.",
             "",
         ]
     return lines
+
+
+def _families(flights: pd.DataFrame) -> str:
+    """The damped flights' range per table and limit ridden, e.g. 'table7 lower 29.1-29.4 km'."""
+    damped = flights[flights["restitution"] < 1.0]
+    parts = []
+    for (table, limit), part in damped.groupby(["table", "coast_limit"], sort=True):
+        lo, hi = part["range_m"].min() / 1e3, part["range_m"].max() / 1e3
+        parts.append(f"{table} {limit}: {lo:.2f}-{hi:.2f} km")
+    return "; ".join(parts)
 
 
 def _table7_section(rep, t7, figures) -> list[str]:

@@ -27,7 +27,8 @@ from slenderflight.assembly import Model
 from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.io import case_to_toml
 from slenderflight.joints import contact_moment, joint_moment, region_name
-from slenderflight.joints.law import has_slider, slip_moment, spring_of
+from slenderflight.joints.law import FRICTION, has_slider, modes_of, slip_moment, spring_of
+from slenderflight.joints.stick import stuck_moment
 from slenderflight.output import OutputSet, package_version
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -90,7 +91,8 @@ class Trajectory:
         return sum(1 for e in self.events if e.kind == "contact")
 
     def region_times(self, t_from: float = 0.0) -> dict[str, float]:
-        """Seconds spent in each joint region ('lower', 'slack', 'upper') after ``t_from``.
+        """Seconds spent in each joint region ('lower', 'slack', 'upper': below, in and
+        above the home region) after ``t_from``.
 
         Exact: the intervals run between the located contact events, not between samples.
         """
@@ -99,8 +101,10 @@ class Trajectory:
         ends = [t for t, _ in changes[1:]] + [float(self.t[-1])]
         out = {"lower": 0.0, "slack": 0.0, "upper": 0.0}
         for (start, region), end in zip(changes, ends, strict=True):
-            name = region_name(spring_of(region))
-            out[name] = out.get(name, 0.0) + max(0.0, end - max(start, t_from))
+            # the side of the home region: a multi-stage law's outer stages count with
+            # its first stop on that side (and a slider's mode is left out)
+            name = region_name(max(-1, min(1, spring_of(region))))
+            out[name] += max(0.0, end - max(start, t_from))
         return out
 
     def derived(self) -> dict[str, np.ndarray]:
@@ -131,7 +135,8 @@ class Trajectory:
                 p.joint_law,
                 p.joint_slip,
             )
-            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2]),
+            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2])
+            + self._holding_moments(),
             "speed": np.hypot(y[:, nd], y[:, nd + 1]),
             "altitude": y[:, 1],
             "flight_path_angle": np.arctan2(y[:, nd + 1], y[:, nd]),
@@ -165,6 +170,19 @@ class Trajectory:
         return out
 
     # ---------------------------------------------------------------- summary
+    def _holding_moments(self) -> np.ndarray:
+        """At the samples where friction holds the joint, the moment that holds it (the
+        constraint's, :func:`slenderflight.joints.stick.stuck_moment`; 0 elsewhere)."""
+        p = self.model.arrays
+        out = np.zeros(self.t.size)
+        if p.joint_slider != FRICTION:
+            return out
+        burn = self.model.burn_time
+        for k in np.flatnonzero(modes_of(self.region) == 0):
+            thrust_on = 1.0 if self.t[k] < burn else 0.0
+            out[k] = stuck_moment(self.t[k], self.y[k], thrust_on, p, int(self.region[k]), 0.0)
+        return out
+
     def summary(self) -> dict:
         """Range, apogee, flight time, final attitude, impact speed, switches and status,
         burn-out, the peaks of the flight's loads and the time on each joint region.
@@ -275,10 +293,18 @@ class Trajectory:
             "time",
             self.region.astype(np.int8),
             {
-                "description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0)",
+                "description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0; "
+                "+-2 ... beyond for a piecewise-linear law); with friction or hysteresis "
+                "64 * mode is added: mode 0 stuck or elastic, +-1 slipping",
                 "long_name": "joint contact region",
             },
         )
+        if self.joint_memory is not None:
+            data["joint_memory"] = (
+                "time",
+                self.joint_memory,
+                {"units": "rad", "long_name": "hysteretic element's slider position"},
+            )
         summary = self._summary(derived)
         attrs = {
             k: (v if not isinstance(v, bool) else int(v))

@@ -45,8 +45,8 @@ from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, re
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
 from slenderflight.joints import boundaries, region_name, region_of, regions_of
-from slenderflight.joints.law import compose, has_slider
-from slenderflight.joints.stick import initial_mode
+from slenderflight.joints.law import compose, has_slider, modes_of
+from slenderflight.joints.stick import initial_mode, inside_memory
 from slenderflight.results import Event, Status, Trajectory
 
 #: steps of a segment kernel between two pauses
@@ -218,6 +218,11 @@ def simulate(
         at = np.searchsorted(times, t_all, side="right") - 1
         regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
         memory = np.array([c[2] for c in run.law_changes])[at]
+        k_h, m_y = p.joint_slip[2], p.joint_slip[3]
+        if k_h > 0.0:  # yielding, the slider moves with the joint, its reach behind it
+            mode = modes_of(regions)
+            delta = y_all[:, 3] - y_all[:, 2] - p.joint_offset
+            memory = np.where(mode != 0, delta - mode * (m_y / k_h), memory)
     else:
         regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_law)
     return Trajectory(
@@ -568,10 +573,10 @@ def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
     if k_h > 0.0:
         delta = y[3] - y[2] - p.joint_offset
         reach = m_y / k_h
-        # beyond its reach: the slider where it leaves the element a hair (1e-12 of the
-        # reach) inside its yield level, as after a yield (joints.stick.decide)
+        # beyond its reach: the slider where it leaves the element just inside its yield
+        # level, as after a yield (joints.stick.inside_memory)
         if abs(delta) > reach:
-            memory = delta - math.copysign(reach * (1.0 - 1e-12), delta)
+            memory = float(inside_memory(delta, 1 if delta > 0 else -1, p.joint_slip))
     thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
     mode = initial_mode(0.0, y, thrust_on, p, spring, memory)
     return int(compose(spring, mode)), float(memory)

@@ -51,7 +51,8 @@ def _crossing(delta_poly, level, direction, h=1e-3):
     y_old, y_new, q = _cubic_step(delta_poly, h)
     levels = np.array([[level], [0.0]])  # a deflection level (kind 0)
     directions = np.array([direction, direction, direction, direction])  # events 0..3
-    flagged = may_graze(y_old, y_new, directions, levels, 0.0)
+    g = np.array([0.0, 0.0, 0.0, y_old[3] - level]), np.array([0.0, 0.0, 0.0, y_new[3] - level])
+    flagged = may_graze(y_old, y_new, directions, levels, 0.0, *g)
     x = boundary_crossing(
         FIRST_BOUNDARY,
         COLLOCATION,
@@ -96,6 +97,9 @@ def test_a_start_on_or_past_a_boundary_is_crossed_at_once():
     flagged, x = _crossing((1.0, -0.2, 0.4, 0.0), 1.0, 1.0)  # down to 0.975 at x = 0.25, then up
     assert flagged and x == pytest.approx(0.5, abs=1e-12)
     assert _crossing((1.0, -0.2, 0.0, 0.0), 1.0, 1.0) == (False, -1.0)  # moves away
+    # on it at rest (a start at rest on a breakpoint): the step decides
+    assert _crossing((1.0, 0.0, 0.1, 0.0), 1.0, 1.0) == (True, 0.0)
+    assert _crossing((1.0, 0.0, -0.1, 0.0), 1.0, 1.0) == (False, -1.0)
 
 
 def test_switch_count_over_the_predictable_span_does_not_depend_on_the_tolerance():

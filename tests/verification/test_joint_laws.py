@@ -24,7 +24,7 @@ from slenderflight.joints import contact_moment, joint_energy, joint_moment
 from slenderflight.joints.piecewise import PiecewiseLinear, law_of
 from slenderflight.simulation import initial_state
 
-from conftest import case_dict
+from conftest import case_dict, make_model
 
 pytestmark = pytest.mark.numerics
 
@@ -231,6 +231,25 @@ def test_hunt_crossley_starts_from_zero_and_dissipates_its_work():
             "joint.restitution",
         ),
         ({"law": "coulomb", "stiffness": K}, "joint.law"),
+        (
+            {
+                "law": "piecewise-linear",
+                "breakpoints_deg": [0.0, 0.1],
+                "stiffnesses": [K, 0.0, K],
+                "contact_damping": 10.0,
+            },
+            "joint.breakpoints_deg",
+        ),
+        (
+            {
+                "law": "piecewise-linear",
+                "breakpoints_deg": [0.05, 0.1],
+                "stiffnesses": [K, 0.0, K],
+                "restitution": 0.8,
+            },
+            "joint.stiffnesses",
+        ),
+        ({"stiffness": K, "static_friction_moment": 0.0}, "joint.static_friction_moment"),
         ({"rigid": True, "law": "piecewise-linear"}, "joint.law"),
     ],
 )
@@ -264,3 +283,34 @@ def test_stability_reports_each_laws_bounds():
         assert set(states) == set(expected)
         for name, region in states.items():
             assert linearize(model, 500.0, joint_region=region).joint_stiffness == expected[name]
+
+
+def test_a_start_at_rest_on_a_breakpoint_flies():
+    """A breakpoint at zero deflection, the flight starting there at rest (the paper case:
+    both sections at the launch angle, no rate): the start is on the boundary from both
+    sides, and the first step decides the region; the flight runs to its end."""
+    model = make_model(
+        2,
+        joint={
+            "law": "piecewise-linear",
+            "stiffness": None,
+            "freeplay_total_deg": 0.0,
+            "breakpoints_deg": [0.0],
+            "stiffnesses": [6e5, 3e5],
+        },
+        solver={"max_time": 2.0},
+    )
+    traj = sf.simulate(model)
+    assert traj.status is sf.Status.MAX_TIME
+    assert sum(1 for e in traj.events if e.kind == "contact" and e.t == 0.0) <= 1
+    assert traj.n_switches < 50
+
+
+def test_the_default_linearisation_takes_a_stop():
+    """By default the linearisation takes the region above the home one, or, for a law
+    with a stop below only, the one below."""
+    from slenderflight.joints.piecewise import default_region
+
+    assert default_region(PiecewiseLinear((-1e-3, 1e-3), (K, 0.0, K)).table()) == 1
+    assert default_region(PiecewiseLinear((-1e-3,), (K, 0.0)).table()) == -1
+    assert default_region(PiecewiseLinear((), (K,)).table()) == 0

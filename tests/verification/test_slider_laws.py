@@ -21,7 +21,7 @@ from numba import njit
 import slenderflight as sf
 from slenderflight.assembly import joint_inertia
 from slenderflight.dynamics import mechanical_energy, rhs
-from slenderflight.joints.law import compose, mode_of, slip_moment
+from slenderflight.joints.law import compose, mode_of, modes_of, slip_moment
 from slenderflight.joints.piecewise import law_states
 from slenderflight.joints.stick import held, stuck_moment
 from slenderflight.simulation import initial_state
@@ -390,3 +390,86 @@ def test_the_scipy_reference_refuses_a_slider():
     model = _vehicle(0, {"law": "friction", "stiffness": K, "friction_moment": 10.0})
     with pytest.raises(sf.CaseError, match="solver.backend"):
         sf.simulate(model, backend="scipy", max_time=0.01)
+
+
+def test_a_stuck_joint_breaks_away_when_the_thrust_stops():
+    """Rigid sections, 3 kN for 0.05 s, the joint held at 0.5 deg by friction whose static
+    moment lies between the largest holding moment during the burn and the one the coast
+    needs at once: the joint stays held through the burn and slips at burn-out, at the
+    same instant (the break-away is already due when the thrust stops)."""
+
+    def model(static):
+        return make_model(
+            0,
+            joint={
+                "law": "friction",
+                "stiffness": K,
+                "freeplay_total_deg": 0.0,
+                "friction_moment": 1.0,
+                "static_friction_moment": static,
+            },
+            thrust={"force": 3000.0, "burn_time": 0.05},
+            initial={"joint_angle_deg": 0.5},
+            solver={"max_time": 0.2, "sample_rate": 2000.0},
+        )
+
+    held_through = sf.simulate(model(1e6))
+    p = held_through.model.arrays
+    burn = 0.05
+    during = max(
+        abs(stuck_moment(t, y, 1.0, p, 0, 0.0))
+        for t, y in zip(held_through.t, held_through.y, strict=True)
+        if t <= burn
+    )
+    at_burnout = held_through.y[np.searchsorted(held_through.t, burn)]
+    coast = abs(stuck_moment(burn, at_burnout, 0.0, p, 0, 0.0))
+    assert coast > during  # the case's premise
+    traj = sf.simulate(model(0.5 * (during + coast)))
+    contacts = [e for e in traj.events if e.kind == "contact"]
+    assert contacts[0].t == burn and mode_of(contacts[0].region) != 0
+    assert all(mode_of(r) == 0 for t, r in zip(traj.t, traj.region, strict=True) if t < burn)
+
+
+def test_a_held_joint_in_vacuum_carries_no_moment():
+    """Rigid sections in vacuum, the joint stuck after its slides (the closed-form case):
+    the friction holds the spring, so the reported joint moment (spring plus the holding
+    moment) is zero, to 1e-6 of the spring's."""
+    model = _vehicle(
+        0,
+        {
+            "law": "friction",
+            "stiffness": K,
+            "friction_moment": 100.0,
+            "static_friction_moment": 150.0,
+        },
+    )
+    traj = _kicked(model, 0.5, 0.2)
+    stuck_at = modes_of(traj.region) == 0
+    assert stuck_at[-1]
+    moment = traj.derived()["joint_moment"][stuck_at]
+    spring = K * np.abs(traj.y[stuck_at, 3] - traj.y[stuck_at, 2])
+    assert np.all(np.abs(moment) < 1e-6 * spring)
+
+
+def test_a_stiff_hysteretic_element_yields_and_unloads():
+    """A hysteretic element of reach 5e-8 rad (k_h = 1e8 N m/rad, M_y = 5 N m) on a 3 kN
+    flight: its yield levels sit within round-off of the deflection after each unloading,
+    and the flight still runs to its end, yielding and unloading hundreds of times."""
+    model = make_model(
+        1,
+        joint={
+            "law": "hysteresis",
+            "stiffness": K,
+            "freeplay_total_deg": 0.2,
+            "hysteresis_stiffness": 1e8,
+            "yield_moment": 5.0,
+        },
+        thrust={"force": 3000.0, "burn_time": 5.0},
+        solver={"max_time": 6.0},
+    )
+    traj = sf.simulate(model)
+    assert traj.status is sf.Status.MAX_TIME
+    modes = [mode_of(e.region) for e in traj.events if e.kind == "contact"]
+    assert modes.count(0) > 50 and len(modes) - modes.count(0) > 50
+    times = [e.t for e in traj.events if e.kind == "contact"]
+    assert max(np.unique(times, return_counts=True)[1]) <= 3  # no restart loop

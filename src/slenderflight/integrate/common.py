@@ -262,29 +262,25 @@ def _approach(y, e, direction, levels, offset):
 
 
 @njit(cache=True)
-def may_graze(y, y_new, direction, levels, offset):
+def may_graze(y, y_new, direction, levels, offset, g_old, g_new):
     """True when a watched boundary may have been crossed in the step without the sign
     change that :func:`any_crossed` tests: approached at the start and left at the end while
     both ends stay on the near side (an extremum of the deflection inside the step, which
     may cross the boundary and come back: an excursion shorter than the step), or on or
     beyond it at the start (see :func:`boundary_crossing`)."""
     for e in range(FIRST_BOUNDARY, FIRST_BOUNDARY + levels.shape[1]):
-        kind = levels[1, e - FIRST_BOUNDARY]
-        if kind == RATE:  # on or past its zero at the start (a restart): see it at once
-            nd = y.size // 2
-            d = direction[e]
-            b0 = d * (y[nd + 3] - y[nd + 2] - levels[0, e - FIRST_BOUNDARY])
-            b1 = d * (y_new[nd + 3] - y_new[nd + 2] - levels[0, e - FIRST_BOUNDARY])
+        if levels[1, e - FIRST_BOUNDARY] != DEFLECTION:
+            # a rate or a moment: on or past its zero at the start (a restart, or a
+            # break-away already due when the thrust stops): seen at once
+            b0, b1 = direction[e] * g_old[e], direction[e] * g_new[e]
             if b0 > 0.0 or (b0 == 0.0 and b1 > 0.0):
                 return True
-            continue
-        if kind != DEFLECTION:  # a moment: its sign changes
             continue
         a0, r0 = _approach(y, e, direction, levels, offset)
         a1, r1 = _approach(y_new, e, direction, levels, offset)
         if a0 < 0.0 and a1 < 0.0 and r0 > 0.0 and r1 < 0.0:
             return True
-        if a0 > 0.0 or (a0 == 0.0 and (r0 >= 0.0 or a1 > 0.0)):
+        if a0 > 0.0 or (a0 == 0.0 and (r0 > 0.0 or a1 > 0.0)):
             return True
     return False
 
@@ -371,8 +367,10 @@ def boundary_crossing(
                     x_peak,
                 )
         return -1.0
-    if a0 > 0.0 or r0 >= 0.0:
+    if a0 > 0.0 or r0 > 0.0:
         return 0.0
+    if r0 == 0.0:  # on it at rest (a start at rest on a breakpoint): the step decides
+        return 0.0 if a1 > 0.0 else -1.0
     if a1 <= 0.0:
         return -1.0
     if r1 <= 0.0:  # no single minimum to bracket from: at once

@@ -241,7 +241,7 @@ def integrate_segment(
         g_new = event_values(t_new, y_new, ctx, p, limits, levels, offset)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         crossing = any_crossed(g_old, g_new, direction) or may_graze(
-            y, y_new, direction, levels, offset
+            y, y_new, direction, levels, offset, g_old, g_new
         )
         big_f = no_dense
         if has_sample or crossing:

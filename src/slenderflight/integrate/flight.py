@@ -36,9 +36,12 @@ from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, ra
 from slenderflight.integrate.common import MAX_APOGEES
 from slenderflight.joints.law import (
     DECIDE,
+    RATE,
+    STICK,
     compose,
     mode_of,
     region_of,
+    spring_of,
     stuck,
     watch_into,
 )
@@ -283,8 +286,17 @@ def fly(
                 region = nexts[b]
                 if region == DECIDE:  # a slider's event: its law decides
                     region, memory = decide(kinds[b], watched_region, t, y, thrust_on, p, memory)
+                    if kinds[b] == RATE and region == watched_region:
+                        # told to go on the way it was slipping where its rate is zero: a
+                        # tangency (a slide of zero length), so it holds
+                        region = compose(spring_of(region), 0)
                 if stuck(region, slip):
                     y = held(t, y, thrust_on, p, region, memory)
+                if kinds[b] == STICK or stuck(region, slip):
+                    # held, or breaking away from held: the relative rate is exactly zero
+                    # (no round-off of the wrong sign for the slide's rate event to see)
+                    nd = y.size // 2
+                    y[nd + 3] = y[nd + 2]
                 n_ev = _record(
                     ev_t,
                     ev_kind,

@@ -436,7 +436,8 @@ def integrate_segment(
             g_old,
             g_new,
             direction,
-            any_crossed(g_old, g_new, direction) or may_graze(y, y_new, direction, levels, offset),
+            any_crossed(g_old, g_new, direction)
+            or may_graze(y, y_new, direction, levels, offset, g_old, g_new),
             samples,
             k_sample,
             out_y,

@@ -13,7 +13,8 @@ with breakpoints ``-h, +h`` and slopes ``K, 0, K`` (codes -1 lower, 0 slack, +1 
 linear spring has no breakpoint; bilinear, preloaded and asymmetric springs are other tables
 (:mod:`slenderflight.joints.piecewise` builds them).
 
-``M`` acts ``+M`` on the forward section's pitch equation and ``-M`` on the aft one. The
+``M`` acts ``+M`` on the aft section's pitch equation (``theta1``) and ``-M`` on the forward
+one (``theta2``). The
 integrator ends a segment at each breakpoint (an event) and restarts there, so every step
 sees one linear law: within a segment the right-hand side holds the segment's region
 (``joint_moment(..., region)``), continued smoothly past the boundary that ends it.
@@ -62,12 +63,19 @@ MODE_STRIDE = 64
 DEFLECTION, RATE, STICK = 0, 1, 2
 #: ``nexts`` entry of an event whose next region is decided at the event
 DECIDE = -(1 << 30)
+#: ``ModelArrays.joint_slider``: no slider, friction, a hysteretic element
+NO_SLIDER, FRICTION, HYSTERESIS = 0.0, 1.0, 2.0
 
 
 @njit(cache=True)
 def mode_of(region):
     """The slider's mode of a region code (0 without a slider)."""
     return (region + MODE_STRIDE // 2) // MODE_STRIDE
+
+
+def modes_of(regions) -> np.ndarray:
+    """:func:`mode_of` over an array of region codes."""
+    return (np.asarray(regions, dtype=np.int64) + MODE_STRIDE // 2) // MODE_STRIDE
 
 
 @njit(cache=True)
@@ -96,7 +104,7 @@ def stuck(region, slip):
 
 @njit(cache=True)
 def slip_moment(delta, rate, slip, region, memory):
-    """The slider's moment [N m], acting as the spring's does (``+M`` on the forward
+    """The slider's moment [N m], acting as the spring's does (``+M`` on the aft
     section): friction ``mode * M_c`` while slipping (0 while stuck: the constraint holds
     the joint), the hysteretic element's ``k_h (delta - s)`` while elastic and
     ``mode * M_y`` while yielding. ``EXACT`` takes friction's direction from the rate and
@@ -163,7 +171,7 @@ def contact_moment(delta, rate, law, region=EXACT):
     """The contact damping's moment [N m] (``region`` as in :func:`joint_moment`): the
     region's dashpot ``c * rate`` plus its Hunt-Crossley term ``lambda * p * rate``, ``p``
     the penetration past the home region's edge. Like the spring's, it acts ``+M`` on the
-    forward section. It jumps (a dashpot) or bends (Hunt-Crossley) at a contact's start and
+    aft section. It jumps (a dashpot) or bends (Hunt-Crossley) at a contact's start and
     end, where the flight restarts, so every step sees a smooth law."""
     i = _column(delta, law, region)
     out = law[DASHPOT, i] * rate
@@ -175,6 +183,23 @@ def contact_moment(delta, rate, law, region=EXACT):
         elif i < home:
             out = out + hunt * (law[BREAKS, home - 1] - delta) * rate
     return out
+
+
+@njit(cache=True, inline="always")
+def spring_and_contact(delta, rate, law, region):
+    """:func:`joint_moment` and :func:`contact_moment` at once, from one look-up of the
+    region (the flight kernel's path)."""
+    i = _column(delta, law, region)
+    spring = law[M_REF, i] + law[SLOPE, i] * (delta - law[X_REF, i])
+    contact = law[DASHPOT, i] * rate
+    hunt = law[HUNT, i]
+    if hunt != 0.0:
+        home = home_index(law)
+        if i > home:
+            contact = contact + hunt * (delta - law[BREAKS, home]) * rate
+        elif i < home:
+            contact = contact + hunt * (law[BREAKS, home - 1] - delta) * rate
+    return spring, contact
 
 
 @njit(cache=True)

@@ -178,8 +178,12 @@ def linear_table(stiffness: float, dashpot: float = 0.0) -> np.ndarray:
 
 def default_region(table: np.ndarray) -> int:
     """The region a linearisation takes by default: the one above the home region (the
-    joint on its upper stop, "in contact"), or the home region of a linear spring."""
-    return 1 if table.shape[1] > int(table[BREAKS, -1]) + 1 else 0
+    joint on its upper stop, "in contact"), else the one below it, or the home region of a
+    linear spring."""
+    home = int(table[BREAKS, -1])
+    if table.shape[1] > home + 1:
+        return 1
+    return -1 if home > 0 else 0  # a stop below only
 
 
 def tangent(table: np.ndarray, region: int) -> tuple[float, float]:

@@ -81,8 +81,24 @@ def decide(kind, region, t, y, thrust_on, p, memory):
     # restart does not count it as crossed at once when the rate is exactly zero there
     delta = y[3] - y[2] - p.joint_offset
     mode = mode_of(region)
+    return compose(spring, 0), inside_memory(delta, mode, slip)
+
+
+@njit(cache=True)
+def inside_memory(delta, mode, slip):
+    """The slider's position that leaves the hysteretic element at ``delta`` just inside
+    its yield level on side ``mode``: ``delta - mode M_y / k_h`` moved by 1e-12 of the reach,
+    and by whole floating-point steps until the level ``s + mode M_y / k_h`` (as the watched
+    event computes it) lies strictly beyond ``delta``."""
     reach = slip[YIELD] / slip[HYSTERESIS_STIFFNESS]
-    return compose(spring, 0), delta - mode * reach * (1.0 - 1e-12)
+    memory = delta - mode * reach * (1.0 - 1e-12)
+    if mode > 0:
+        while memory + reach <= delta:
+            memory = np.nextafter(memory, np.inf)
+    else:
+        while memory - reach >= delta:
+            memory = np.nextafter(memory, -np.inf)
+    return memory
 
 
 @njit(cache=True)
