@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from slenderflight.assembly import Model  # noqa: E402
+from slenderflight.joints.law import BREAKS  # noqa: E402
 from slenderflight.results import Trajectory  # noqa: E402
 
 
@@ -126,11 +127,11 @@ def plot_mode_shapes(model: Model, path: str | Path) -> Path:
 
 
 def _dead_band(ax, model: Model, horizontal: bool) -> None:
-    joint = model.case.joint
-    if joint.freeplay_total_deg == 0.0:
-        return
-    for sign in (-1.0, 1.0):
-        level = joint.offset_deg + sign * joint.freeplay_total_deg / 2.0
+    """The joint law's breakpoints (the dead band's edges, a piecewise-linear law's
+    stops) as lines of the joint angle."""
+    p = model.arrays
+    for b in p.joint_law[BREAKS, :-1]:
+        level = np.degrees(b + p.joint_offset)
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")
 
 
