@@ -140,7 +140,7 @@ def test_reduced_report_has_every_section_and_data(reduced):
         if row["restitution"] == 1.0 and row["table"] == "table7":
             t7_rows = rep.table7()
             own = t7_rows[t7_rows["initial_joint_angle_deg"] == row["angle_deg"]].iloc[0]
-            assert own["range_m"] == row["range_m"]
+            assert own["range_m"] == pytest.approx(row["range_m"], rel=1e-12)  # via CSV
         assert row["limit_as_elastic"] == (
             row["coast_limit"] == elastic.loc[(row["table"], row["angle_deg"]), "coast_limit"]
         )
