@@ -109,6 +109,22 @@ def test_an_invalid_study_names_the_field(data, named):
     assert f"  {named}: " in message, message
 
 
+def test_fields_that_depend_on_each_other_are_swept_together():
+    """A joint law and its parameter, each invalid without the other: the values are valid
+    with the other axes at their first values, so the study loads; a parameter that no
+    combination makes valid is still refused, with the message it gets alone."""
+    axes = [
+        {"field": "joint.law", "values": ["friction"]},
+        {"field": "joint.friction_moment", "values": [5.0, 50.0]},
+    ]
+    study = study_from_dict({**BASE, "axes": axes})
+    assert [a.field for a in study.spec.axes] == ["joint.law", "joint.friction_moment"]
+    bad = [axes[0], {"field": "joint.friction_moment", "values": [5.0, -1.0]}]
+    message = error_of({**BASE, "axes": bad})
+    assert "  axes.1.values.1: joint.friction_moment = -1.0 is not a valid change" in message
+    assert "axes.1.values.0" not in message
+
+
 def test_a_study_file_error_gives_file_and_line(tmp_path):
     text = SMALL.replace('range = "20:40:10"', 'range = "20:40:-10"')
     with pytest.raises(CaseError) as info:
@@ -155,6 +171,7 @@ def test_every_packaged_example_study_loads():
     names = sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
     assert names == [
         "hpr_dispersion.toml",
+        "table7_friction.toml",
         "table7_ladder.toml",
         "table7_map.toml",
         "table7_refined.toml",
@@ -162,6 +179,8 @@ def test_every_packaged_example_study_loads():
     ]
     plans = {name: Plan.of(load_study(str(folder / name)).spec) for name in names}
     assert plans["table7_refined.toml"].shape == (1, 1, 161, 161)
+    # a joint law and its parameter swept together (each valid only with the other)
+    assert plans["table7_friction.toml"].shape == (1, 1, 1, 4, 11)
     ladder = load_study(str(folder / "table7_ladder.toml"))
     assert ladder.spec.ladder.screen_modes == 0
     assert [s.n_modes for s in ladder.base.sections] == [2, 2]

@@ -332,12 +332,21 @@ def base_case(spec: StudySpec, root: str | Path | None = None) -> Case:
 def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], str]]:
     """Every axis value and every draw's field against the base case: (location, problem)."""
     problems = []
+    # a value invalid alone may be valid with the other axes at their first values: fields
+    # that depend on each other (a joint law and its parameters) are swept together
+    firsts = {axis.field: axis.points[0] for axis in spec.axes}
 
     def trial(loc: tuple[str, ...], field: str, value: Any) -> bool:
-        """Whether ``field = value`` is a valid change; if not, the problem is recorded."""
+        """Whether ``field = value`` is a valid change (alone, or with the other axes at
+        their first values); if not, the problem (alone) is recorded."""
         try:
             base.with_changes(**{field: value})
         except CaseError as err:
+            try:
+                base.with_changes(**{**firsts, field: value})
+                return True
+            except CaseError:
+                pass
             detail = "; ".join(line.strip() for line in str(err).splitlines()[1:])
             problems.append((loc, f"{field} = {value!r} is not a valid change: {detail}"))
             return False
