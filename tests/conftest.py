@@ -32,6 +32,17 @@ def make_model(n_modes: int = 2, **changes) -> sf.Model:
     return sf.assemble(sf.case_from_dict(case_dict(n_modes, **changes)))
 
 
+def kicked(model: sf.Model, rate: float, max_time: float, sample_rate: float = 20000.0):
+    """The flight of ``model`` with its sections turning apart at ``rate`` [rad/s] from
+    the initial state (rtol 1e-11, atol 1e-12): the joint tests' impacts and rattles."""
+    y0 = initial_state(model)
+    nd = model.layout.n_dof
+    y0[nd + 2], y0[nd + 3] = -0.5 * rate, 0.5 * rate
+    return sf.simulate(
+        model, y0=y0, max_time=max_time, rtol=1e-11, atol=1e-12, sample_rate=sample_rate
+    )
+
+
 def states_on_grid(traj: sf.Trajectory, grid: np.ndarray) -> np.ndarray:
     """The samples of ``traj`` at the times of ``grid`` (rounded to 1e-9 s), event samples
     left out, so that two trajectories with different event times can be compared."""

@@ -45,7 +45,7 @@ from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, re
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
 from slenderflight.joints import boundaries, region_name, region_of, regions_of
-from slenderflight.joints.law import compose, has_slider, modes_of
+from slenderflight.joints.law import HYSTERESIS_STIFFNESS, YIELD, compose, has_slider, modes_of
 from slenderflight.joints.stick import initial_mode, inside_memory
 from slenderflight.results import Event, Status, Trajectory
 
@@ -218,7 +218,7 @@ def simulate(
         at = np.searchsorted(times, t_all, side="right") - 1
         regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
         memory = np.array([c[2] for c in run.law_changes])[at]
-        k_h, m_y = p.joint_slip[2], p.joint_slip[3]
+        k_h, m_y = p.joint_slip[HYSTERESIS_STIFFNESS], p.joint_slip[YIELD]
         if k_h > 0.0:  # yielding, the slider moves with the joint, its reach behind it
             mode = modes_of(regions)
             delta = y_all[:, 3] - y_all[:, 2] - p.joint_offset
@@ -569,7 +569,7 @@ def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
     if not has_slider(p.joint_slip):
         return spring, 0.0
     memory = 0.0
-    k_h, m_y = p.joint_slip[2], p.joint_slip[3]
+    k_h, m_y = p.joint_slip[HYSTERESIS_STIFFNESS], p.joint_slip[YIELD]
     if k_h > 0.0:
         delta = y[3] - y[2] - p.joint_offset
         reach = m_y / k_h

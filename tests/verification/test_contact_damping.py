@@ -17,9 +17,8 @@ import slenderflight as sf
 from slenderflight.assembly import joint_inertia, restitution_damping
 from slenderflight.dynamics import mechanical_energy
 from slenderflight.joints.piecewise import tangent
-from slenderflight.simulation import initial_state
 
-from conftest import case_dict
+from conftest import case_dict, kicked
 
 pytestmark = pytest.mark.numerics
 
@@ -34,17 +33,6 @@ def _free_vehicle(n_modes, joint, speed=100.0):
     d["thrust"] = {"force": 0.0}
     d["joint"] = {"stiffness": 6.0e5, "freeplay_total_deg": 0.2, **joint}
     return sf.assemble(sf.case_from_dict(d))
-
-
-def _kicked(model, rate, max_time, sample_rate=20000.0):
-    """The vehicle with the sections turning apart at ``rate`` [rad/s] from the dead
-    band's middle."""
-    y0 = initial_state(model)
-    nd = model.layout.n_dof
-    y0[nd + 2], y0[nd + 3] = -0.5 * rate, 0.5 * rate
-    return sf.simulate(
-        model, y0=y0, max_time=max_time, rtol=1e-11, atol=1e-12, sample_rate=sample_rate
-    )
 
 
 def _contacts(traj):
@@ -62,7 +50,7 @@ def test_a_single_impact_returns_e_times_the_approach_rate(e):
     arrived with. Observed |error| 2.2e-7, 5.4e-7, 7.1e-7 at e = 0.9, 0.7, 0.5 (the
     two-body kinematics at 0.1 deg, the inertia taken at rest); bound 1e-5."""
     model = _free_vehicle(0, {"restitution": e})
-    traj = _kicked(model, 0.5, 0.02)
+    traj = kicked(model, 0.5, 0.02)
     nd = model.layout.n_dof
     rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]
     start, end = _contacts(traj)[0]
@@ -79,8 +67,8 @@ def test_a_single_impact_returns_e_times_the_approach_rate(e):
 def test_elastic_stops_return_the_approach_rate():
     """Restitution 1 (no dashpot) is today's elastic stop, bit for bit, and returns the
     approach rate."""
-    a = _kicked(_free_vehicle(0, {"restitution": 1.0}), 0.5, 0.02)
-    b = _kicked(_free_vehicle(0, {}), 0.5, 0.02)
+    a = kicked(_free_vehicle(0, {"restitution": 1.0}), 0.5, 0.02)
+    b = kicked(_free_vehicle(0, {}), 0.5, 0.02)
     assert np.array_equal(a.y, b.y)
     nd = a.model.layout.n_dof
     rate = a.y[:, nd + 3] - a.y[:, nd + 2]
@@ -95,7 +83,7 @@ def test_energy_lost_is_the_dashpots_work():
     samples, contact by contact). Observed |balance| 3.7e-9 of the energy lost (6e-6
     with 20 kHz samples: the quadrature's); bound 1e-6."""
     model = _free_vehicle(2, {"contact_damping": 40.0}, speed=0.0)
-    traj = _kicked(model, 0.5, 0.3, sample_rate=1e5)
+    traj = kicked(model, 0.5, 0.3, sample_rate=1e5)
     nd = model.layout.n_dof
     contacts = _contacts(traj)
     assert len(contacts) >= 3

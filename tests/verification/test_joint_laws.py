@@ -22,9 +22,8 @@ from slenderflight.assembly import joint_inertia
 from slenderflight.dynamics import mechanical_energy
 from slenderflight.joints import contact_moment, joint_energy, joint_moment
 from slenderflight.joints.piecewise import PiecewiseLinear, law_of
-from slenderflight.simulation import initial_state
 
-from conftest import case_dict, make_model
+from conftest import case_dict, kicked, make_model
 
 pytestmark = pytest.mark.numerics
 
@@ -49,15 +48,6 @@ def _vehicle(n_modes, joint, aero=False, speed=100.0):
     return sf.assemble(sf.case_from_dict(d))
 
 
-def _kicked(model, rate, max_time, sample_rate=20000.0):
-    y0 = initial_state(model)
-    nd = model.layout.n_dof
-    y0[nd + 2], y0[nd + 3] = -0.5 * rate, 0.5 * rate
-    return sf.simulate(
-        model, y0=y0, max_time=max_time, rtol=1e-11, atol=1e-12, sample_rate=sample_rate
-    )
-
-
 @pytest.mark.parametrize(
     ("general", "special"),
     [
@@ -72,7 +62,7 @@ def test_piecewise_special_cases_are_the_freeplay_and_linear_springs(general, sp
     """The piecewise-linear law with breakpoints +-h and slopes K, 0, K is the freeplay
     spring, and with one slope the linear spring: the same flight (2 modes, air, rattling)
     to round-off (observed: bit for bit)."""
-    a, b = (_kicked(_vehicle(2, j, aero=True, speed=300.0), 0.4, 0.2) for j in (general, special))
+    a, b = (kicked(_vehicle(2, j, aero=True, speed=300.0), 0.4, 0.2) for j in (general, special))
     assert a.n_switches == b.n_switches
     np.testing.assert_allclose(a.y, b.y, rtol=1e-12, atol=1e-15)
 
@@ -114,7 +104,7 @@ def test_conservative_laws_conserve_energy(joint):
     d["initial"] = {"speed": 0.0, "launch_angle_deg": 30.0, "altitude": 1000.0}
     d["joint"] = joint
     model = sf.assemble(sf.case_from_dict(d))
-    traj = _kicked(model, 0.5, 0.2, sample_rate=2000.0)
+    traj = kicked(model, 0.5, 0.2, sample_rate=2000.0)
     assert len({r for r in traj.region}) == 3
     energy = np.array([mechanical_energy(y, model.arrays) for y in traj.y])
     scale = np.abs(energy).max()
@@ -148,7 +138,7 @@ def test_a_single_hunt_crossley_impact_follows_its_closed_form(hunt):
             "contact_damping": hunt,
         },
     )
-    traj = _kicked(model, 0.5, 0.05)
+    traj = kicked(model, 0.5, 0.05)
     nd = model.layout.n_dof
     rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]
     region = np.asarray(traj.region)
@@ -180,7 +170,7 @@ def test_hunt_crossley_starts_from_zero_and_dissipates_its_work():
         assert contact_moment(edge, 3.0, table, region) == 0.0
     dashpot = _vehicle(0, {"stiffness": K, "freeplay_total_deg": 0.2, "contact_damping": 40.0})
     assert contact_moment(h, 3.0, dashpot.arrays.joint_law, 1) == 120.0
-    traj = _kicked(model, 0.5, 0.3, sample_rate=1e5)
+    traj = kicked(model, 0.5, 0.3, sample_rate=1e5)
     nd = model.layout.n_dof
     delta = traj.y[:, 3] - traj.y[:, 2]
     rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]

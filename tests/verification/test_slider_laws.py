@@ -26,7 +26,7 @@ from slenderflight.joints.piecewise import law_states
 from slenderflight.joints.stick import held, stuck_moment
 from slenderflight.simulation import initial_state
 
-from conftest import case_dict, make_model
+from conftest import case_dict, kicked, make_model
 
 pytestmark = pytest.mark.numerics
 
@@ -46,15 +46,6 @@ def _vehicle(n_modes, joint, damped=True):
     d["thrust"] = {"force": 0.0}
     d["joint"] = joint
     return sf.assemble(sf.case_from_dict(d))
-
-
-def _kicked(model, rate, max_time, sample_rate=20000.0):
-    y0 = initial_state(model)
-    nd = model.layout.n_dof
-    y0[nd + 2], y0[nd + 3] = -0.5 * rate, 0.5 * rate
-    return sf.simulate(
-        model, y0=y0, max_time=max_time, rtol=1e-11, atol=1e-12, sample_rate=sample_rate
-    )
 
 
 def _changes(traj):
@@ -85,7 +76,7 @@ def test_coulomb_friction_follows_the_closed_form():
         0,
         {"law": "friction", "stiffness": K, "friction_moment": m_c, "static_friction_moment": m_s},
     )
-    traj = _kicked(model, 0.5, 0.2)
+    traj = kicked(model, 0.5, 0.2)
     inertia = joint_inertia(model.arrays)
     omega = math.sqrt(K / inertia)
     v0 = 0.5
@@ -129,7 +120,7 @@ def test_the_slider_dissipates_its_work(joint):
     1.9e-9 (friction, 85 changes) and 8.9e-10 (hysteresis, 67) of the energy lost; bound
     1e-7."""
     model = _vehicle(2, joint, damped=False)
-    traj = _kicked(model, 0.5, 0.15, sample_rate=2000.0)
+    traj = kicked(model, 0.5, 0.15, sample_rate=2000.0)
     p = model.arrays
     nd = model.layout.n_dof
     changes = _with_end(traj)
@@ -443,7 +434,7 @@ def test_a_held_joint_in_vacuum_carries_no_moment():
             "static_friction_moment": 150.0,
         },
     )
-    traj = _kicked(model, 0.5, 0.2)
+    traj = kicked(model, 0.5, 0.2)
     stuck_at = modes_of(traj.region) == 0
     assert stuck_at[-1]
     moment = traj.derived()["joint_moment"][stuck_at]
