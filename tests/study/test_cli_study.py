@@ -27,9 +27,14 @@ STOPPED = (
 )
 
 
+#: An overall bound on the waits below that only catches a hang: a study that is merely slow
+#: (a busy machine, a cold Numba cache) is waited for, whatever it takes short of this.
+HANG = 3600.0
+
+
 def _wait_for_first_part(proc, out: Path) -> None:
     """Until the study ``proc`` commits its first part of rows into ``out`` (or ends)."""
-    deadline = time.monotonic() + 300.0
+    deadline = time.monotonic() + HANG
     while time.monotonic() < deadline and proc.poll() is None:
         if list(out.glob("part-*.parquet")):
             return
@@ -41,9 +46,12 @@ def _cli(*args: str) -> list[str]:
 
 
 def _env() -> dict:
+    """The environment of a CLI subprocess that imports the very package this process
+    imported (an installed copy or the checkout's ``src``), so that both share one Numba
+    cache: the folder that holds the imported package first on its path."""
     env = dict(os.environ)
-    src = str(Path(__file__).resolve().parents[2] / "src")
-    env["PYTHONPATH"] = src + os.pathsep + env.get("PYTHONPATH", "")
+    here = str(Path(sf.__file__).resolve().parents[1])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (here, env.get("PYTHONPATH")) if p)
     return env
 
 
@@ -75,7 +83,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         capture_output=True,
         text=True,
         env=_env(),
-        timeout=300,
+        timeout=HANG,
     )
     assert resumed.returncode == 0, resumed.stderr
     assert f"{len(before)}/48" in resumed.stderr  # the bar starts at the rows kept
@@ -150,7 +158,7 @@ def test_ctrl_c_keeps_the_finished_rows_exits_130_and_resume_completes(tmp_path)
         _wait_for_first_part(proc, out)
         assert proc.poll() is None, "the study finished (or failed) before Ctrl-C"
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=HANG)
     finally:
         proc.kill()
         proc.wait()
@@ -171,7 +179,8 @@ def test_the_cli_on_a_running_dask_scheduler(tmp_path, capsys):
 
     path = write_study(tmp_path)
     serial = study(study_from_toml(SMALL), tmp_path / "serial", executor="serial")
-    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster:
+    # the dashboard on a free port: a user's own Dask may hold 8787
+    with LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=":0") as cluster:
         code = main(
             [
                 "study",

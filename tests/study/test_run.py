@@ -68,7 +68,7 @@ def test_a_running_dask_scheduler_by_its_address(small, tmp_path):
     distributed = pytest.importorskip("distributed")
     st, serial = small
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=":0"
     ) as cluster:
         other = study(st, tmp_path / "dask", scheduler=cluster.scheduler_address)
     pd.testing.assert_frame_equal(comparable(other.table), comparable(serial.table))
