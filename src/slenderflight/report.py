@@ -5,17 +5,26 @@ Writes ``report.md`` (Markdown that refers to the PNG figures beside it), ``data
 kept flight histories and the eigenvalue sweep) and the figures. Every number of ours in the
 text is computed from the reproduction; the paper's values in the tables come from
 :mod:`paper_results` (a few are also quoted in the prose).
+
+Every table formats each of its columns itself (:class:`Column`; the specs ``*_COLUMNS``
+below) and hands tabulate strings with its number parsing off, so the text is the same
+under every tabulate version: the paper's values with the decimals the paper prints
+(:data:`PAPER_DECIMALS`), ours in fixed notation, a missing value as ``-``.
 """
 
 from __future__ import annotations
 
 import datetime
 import platform
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import xarray as xr
+from tabulate import tabulate
 
 from slenderflight import __version__
 from slenderflight import paper_results as paper
@@ -29,11 +38,196 @@ from slenderflight.reproduce import (
     velocity_gain,
 )
 
+#: The decimals of the paper's printed values, per table (Tables 5 and 7 print whole
+#: numbers, Table 6 one decimal): the report shows them exactly as printed.
+PAPER_DECIMALS = {"Table 5": 0, "Table 6": 1, "Table 7": 0}
 
-def _md(frame: pd.DataFrame, floatfmt: str = ".4g") -> str:
+#: How a missing value (None, NaN) appears in the report's tables.
+MISSING = "-"
+
+
+@dataclass(frozen=True)
+class Column:
+    """How one column of a report table is written: ``render(value) -> str`` for a value
+    that is present, and the column's alignment. Every table formats each of its columns
+    with one of these, so the text depends on no default of tabulate's (its number parsing
+    is off: it lays out the strings as given)."""
+
+    render: Callable[[Any], str]
+    align: str = "right"
+
+    def __call__(self, value: Any) -> str:
+        if _missing(value):
+            return MISSING
+        return self.render(value)
+
+
+def _missing(value: Any) -> bool:
+    if value is None:
+        return True
+    try:
+        return bool(pd.isna(value))
+    except (TypeError, ValueError):
+        return False
+
+
+def fixed(decimals: int, signed: bool = False) -> Column:
+    """Fixed-point notation with ``decimals`` decimals (never e-notation), ``+`` on
+    positive values when ``signed``."""
+    spec = f"{'+' if signed else ''}.{decimals}f"
+    return Column(lambda v: format(float(v), spec))
+
+
+def paper_value(table: str) -> Column:
+    """The paper's values of ``table`` ("Table 5" .. "Table 7") as the paper prints them."""
+    return fixed(PAPER_DECIMALS[table])
+
+
+#: A whole number (counts)
+INTEGER = Column(lambda v: str(int(v)))
+#: A value given to as many digits as it holds (the paper's quoted fractions: 0.02, 0.055)
+EXACT = Column(lambda v: np.format_float_positional(float(v), trim="-"))
+#: Text, left-aligned; a '|' would end the Markdown cell, so it is escaped
+TEXT = Column(lambda v: " ".join(str(v).split()).replace("|", "\\|"), align="left")
+#: Text already formatted by the caller, right-aligned (numbers of differing formats)
+FORMATTED = Column(str)
+
+METRES = fixed(1)
+SPEED = fixed(1)  # m/s
+SECONDS = fixed(2)
+DEGREES = fixed(1)
+REL_DIFF = fixed(4, signed=True)
+FRACTION = fixed(3)
+
+
+def markdown_table(frame: pd.DataFrame, columns: dict[str, Column]) -> str:
+    """``frame`` as a Markdown (pipe) table, each column formatted by ``columns`` (which
+    must hold every column of ``frame``); missing values as :data:`MISSING`."""
     if frame.empty:
         return "_(not run in this plan)_"
-    return frame.to_markdown(index=False, floatfmt=floatfmt, missingval="-")
+    unformatted = [c for c in frame.columns if c not in columns]
+    if unformatted:
+        raise ValueError(f"report table: no format for the column(s) {unformatted}")
+    names = list(frame.columns)
+    rows = [
+        [columns[name](value) for name, value in zip(names, row, strict=True)]
+        for row in frame.itertuples(index=False, name=None)
+    ]
+    return tabulate(
+        rows,
+        headers=names,
+        tablefmt="pipe",
+        disable_numparse=True,
+        colalign=[columns[name].align for name in names],
+    )
+
+
+# ---------------------------------------------------------------------- table columns
+# Each table's columns and how each is written: the paper's values with the decimals the
+# paper prints (PAPER_DECIMALS), ours in fixed notation with the digits the comparison
+# needs (0.1 m, 0.01 s, relative differences to 1e-4), missing values as MISSING.
+
+CONSISTENCY_COLUMNS = {
+    "launch_angle_deg": DEGREES,
+    "height_over_g_t2_8": FRACTION,
+    "implied_speed_after_burn_m_s": SPEED,
+    "implied_velocity_gain_m_s": SPEED,
+}
+SCORE_COLUMNS = {
+    "table": TEXT,
+    "reading": TEXT,
+    "flights": INTEGER,
+    "mean_abs_rel_diff": FRACTION,
+}
+TABLE5_COLUMNS = {
+    "source": TEXT,
+    "divergence_speed_m_s": FORMATTED,  # the paper's rows as printed, ours to 0.01 m/s
+    "relative_to_paper": REL_DIFF,
+}
+FIG5_COLUMNS = {
+    "reading": TEXT,
+    "model": TEXT,
+    "status": TEXT,
+    "range_m": METRES,
+    "max_height_m": METRES,
+    "flight_time_s": SECONDS,
+    "joint_switches": INTEGER,
+}
+FIG5_DIFFERENCE_COLUMNS = {
+    "reading": TEXT,
+    "comparison": TEXT,
+    "ours": REL_DIFF,
+    "paper_abs": EXACT,  # the text's ~2 % and 5.5 % as fractions
+}
+TABLE6_COLUMNS = {
+    "reading": TEXT,
+    "joint": TEXT,
+    "launch_angle_deg": DEGREES,
+    "range_m": METRES,
+    "paper_range_m": paper_value("Table 6"),
+    "range_rel_diff": REL_DIFF,
+    "max_height_m": METRES,
+    "paper_max_height_m": paper_value("Table 6"),
+    "max_height_rel_diff": REL_DIFF,
+    "flight_time_s": SECONDS,
+    "paper_flight_time_s": paper_value("Table 6"),
+    "flight_time_rel_diff": REL_DIFF,
+    "joint_switches": INTEGER,
+}
+TABLE7_COLUMNS = {
+    "reading": TEXT,
+    "initial_joint_angle_deg": DEGREES,
+    "range_m": METRES,
+    "paper_range_m": paper_value("Table 7"),
+    "range_rel_diff": REL_DIFF,
+    "max_height_m": METRES,
+    "paper_max_height_m": paper_value("Table 7"),
+    "flight_time_s": SECONDS,
+    "paper_flight_time_s": paper_value("Table 7"),
+    "final_pitch_deg": DEGREES,
+    "paper_final_pitch_deg": paper_value("Table 7"),
+    "coast_limit": TEXT,
+    "coast_upper_fraction": FRACTION,
+    "coast_lower_fraction": FRACTION,
+    "final_joint_region": TEXT,
+    "joint_switches": INTEGER,
+}
+FAMILY_COLUMNS = {
+    "source": TEXT,
+    "family": TEXT,
+    "initial_joint_angles_deg": TEXT,
+    "range_m": METRES,
+    "max_height_m": METRES,
+    "flight_time_s": SECONDS,
+    "height_over_g_t2_8": FRACTION,
+}
+DAMPING_COLUMNS = {
+    "table": TEXT,
+    "restitution": fixed(2),
+    "flights": INTEGER,
+    "switches_median": fixed(1),
+    "switches_max": INTEGER,
+    "coast_slack_mean_s": SECONDS,
+    "coast_lower_mean_s": SECONDS,
+    "coast_upper_mean_s": SECONDS,
+    "ends_lower": INTEGER,
+    "ends_upper": INTEGER,
+    "limit_as_elastic": INTEGER,
+    "range_min_m": METRES,
+    "range_max_m": METRES,
+}
+
+
+def _table5_shown(t5: pd.DataFrame) -> pd.DataFrame:
+    """Table 5 with its speeds written out: the paper's rows as printed, ours to 0.01 m/s."""
+    if t5.empty:
+        return t5
+    ours, printed = fixed(2), paper_value("Table 5")
+    speeds = [
+        (printed if source in paper.DIVERGENCE_SPEED else ours)(speed)
+        for source, speed in zip(t5["source"], t5["divergence_speed_m_s"], strict=True)
+    ]
+    return t5.assign(divergence_speed_m_s=speeds)
 
 
 def _pct(value) -> str:
@@ -138,6 +332,17 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
     return report
 
 
+def report_text(rep: Reproduction, figures: dict | None = None) -> str:
+    """The text of ``report.md`` for ``rep`` without writing anything: the figures'
+    file names from ``figures`` (as :func:`write_report` makes them; default none)."""
+    figures = {"fig2": "", "fig4": "", "fig3": [], "fig5": {}, "fig6": {}, "table6": {}} | (
+        figures or {}
+    )
+    readings = {r.name: r for r in rep.plan.all_readings}
+    frames = (rep.table5(), rep.fig5(), rep.fig5_differences(), rep.table6(), rep.table7())
+    return _render(rep, readings, figures, *frames, rep.reading_scores(), paper_self_consistency())
+
+
 def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) -> str:
     plan = rep.plan
     n_flights = len(distinct_flights(plan.jobs())[0])
@@ -165,7 +370,7 @@ def _render(rep, readings, figures, t5, f5, f5d, t6, t7, scores, consistency) ->
         {"reading": r.name, "label": r.label, "what it changes": r.description}
         for r in readings.values()
     ]
-    lines += [_md(pd.DataFrame(rows)), ""]
+    lines += [markdown_table(pd.DataFrame(rows), dict.fromkeys(rows[0], TEXT)), ""]
     lines += _which_reading(scores, consistency)
     lines += _table5_section(rep, t5, figures)
     lines += _fig5_section(f5, f5d, figures)
@@ -210,7 +415,7 @@ def _which_reading(scores, consistency) -> list[str]:
         "g t^2 / 8 of the flight time t, and the speed after the burn is about "
         "sqrt((R/t)^2 + (g t/2)^2). From the paper's linear-spring column of Table 6:",
         "",
-        _md(consistency, ".3f"),
+        markdown_table(consistency, CONSISTENCY_COLUMNS),
         "",
         f"- apogee / (g t^2/8) = {ratio.min():.3f} .. {ratio.max():.3f}: the paper's flights "
         "follow ballistic flight after the burn. This check alone does not exclude drag (a "
@@ -229,7 +434,7 @@ def _which_reading(scores, consistency) -> list[str]:
             "Mean |relative difference| to the paper over range, maximum height and flight "
             "time (Table 6 on the launch angles every reading ran):",
             "",
-            _md(scores, ".3f"),
+            markdown_table(scores, SCORE_COLUMNS),
             "",
         ]
         t6s = scores[scores["table"] == "Table 6"].sort_values("mean_abs_rel_diff")
@@ -402,7 +607,7 @@ def _table5_section(rep, t5, figures) -> list[str]:
     lines = [
         "## Table 5 and Fig. 3: divergence speed, frequencies and damping",
         "",
-        _md(t5, ".5g"),
+        markdown_table(_table5_shown(t5), TABLE5_COLUMNS),
         "",
         f"At {rep.plan.n_modes} modes the agreement with the paper's {paper_speed:.0f} m/s is by "
         "construction: it is the one number the reconstructed lift distribution is scaled "
@@ -432,12 +637,12 @@ def _fig5_section(f5, f5d, figures) -> list[str]:
         f"45 deg, 400 m/s, delta = {PAPER_FREEPLAY_DEG} deg; 'rigid' has no bending modes "
         "(with the freeplay joint), 'linear' is elastic with delta = 0.",
         "",
-        _md(f5, ".6g"),
+        markdown_table(f5, FIG5_COLUMNS),
         "",
         "The paper's two quoted range differences beside ours (ours signed, the paper gives "
         "magnitudes only):",
         "",
-        _md(f5d, ".4f"),
+        markdown_table(f5d, FIG5_DIFFERENCE_COLUMNS),
         "",
     ]
     for name, fig in figures["fig5"].items():
@@ -449,22 +654,7 @@ def _table6_section(t6, figures) -> list[str]:
     lines = ["## Table 6: launch angle, freeplay (delta = 2 deg) against the linear spring", ""]
     if t6.empty:
         return lines + ["_(not run)_", ""]
-    cols = [
-        "reading",
-        "joint",
-        "launch_angle_deg",
-        "range_m",
-        "paper_range_m",
-        "range_rel_diff",
-        "max_height_m",
-        "paper_max_height_m",
-        "max_height_rel_diff",
-        "flight_time_s",
-        "paper_flight_time_s",
-        "flight_time_rel_diff",
-        "joint_switches",
-    ]
-    lines += [_md(t6[cols], ".4g"), ""]
+    lines += [markdown_table(t6[list(TABLE6_COLUMNS)], TABLE6_COLUMNS), ""]
     gain = []
     for reading, part in t6.groupby("reading", sort=False):
         wide = part.pivot_table(index="launch_angle_deg", columns="joint", values="range_m")
@@ -480,11 +670,14 @@ def _table6_section(t6, figures) -> list[str]:
         "reading": "paper",
         **{f"{a:g} deg": c["freeplay"][0] / c["linear"][0] - 1.0 for a, c in paper.TABLE6.items()},
     }
+    angles = list(dict.fromkeys(k for row in (printed, *gain) for k in row if k != "reading"))
     lines += [
         "Range with freeplay relative to the linear spring (freeplay / linear - 1), the "
         "paper's central Table 6 finding:",
         "",
-        _md(pd.DataFrame([printed, *gain]), ".3f"),
+        markdown_table(
+            pd.DataFrame([printed, *gain]), {"reading": TEXT} | dict.fromkeys(angles, REL_DIFF)
+        ),
         "",
     ]
     for joint, fig in figures["table6"].items():
@@ -510,7 +703,7 @@ def _damping_section(rep) -> list[str]:
     ]
     if study.empty:
         return lines + ["_(not run)_", ""]
-    lines += [_md(study, ".4g"), ""]
+    lines += [markdown_table(study, DAMPING_COLUMNS), ""]
     elastic = study[study["restitution"] == 1.0]
     damped = study[study["restitution"] < 1.0]
     if not elastic.empty and not damped.empty:
@@ -553,25 +746,7 @@ def _table7_section(rep, t7, figures) -> list[str]:
     ]
     if t7.empty:
         return lines + ["_(not run)_", ""]
-    cols = [
-        "reading",
-        "initial_joint_angle_deg",
-        "range_m",
-        "paper_range_m",
-        "range_rel_diff",
-        "max_height_m",
-        "paper_max_height_m",
-        "flight_time_s",
-        "paper_flight_time_s",
-        "final_pitch_deg",
-        "paper_final_pitch_deg",
-        "coast_limit",
-        "coast_upper_fraction",
-        "coast_lower_fraction",
-        "final_joint_region",
-        "joint_switches",
-    ]
-    lines += [_md(t7[cols], ".4g"), ""]
+    lines += [markdown_table(t7[list(TABLE7_COLUMNS)], TABLE7_COLUMNS), ""]
     lines += [
         "The paper's Table 7 falls into two families: a short flight (about 17.6 km, "
         "37 s) for initial angles -1.0 .. -0.4 deg and a long one (about 31 km, 128 s) for "
@@ -583,7 +758,7 @@ def _table7_section(rep, t7, figures) -> list[str]:
         "Grouped by the limit ridden after burn-out (ours) and by the paper's two families "
         "(means; the last column is the ballistic check of the first section):",
         "",
-        _md(families, ".4g"),
+        markdown_table(families, FAMILY_COLUMNS),
         "",
     ]
     for name, fig in figures["fig6"].items():
