@@ -41,9 +41,11 @@ def test_a_grid_study_gives_exactly_the_individual_flights(small):
 def test_the_table_reads_back_from_the_store(small):
     _, result = small
     pd.testing.assert_frame_equal(read_table(result.directory), result.table)
+    parts = [p.name for p in result.directory.glob("part-*.parquet")]
+    sums = [name.replace(".parquet", ".json") for name in parts]  # each part's checksum
     assert sorted(p.name for p in result.directory.iterdir()) == [
         ".slenderflight.lock",
-        *sorted(p.name for p in result.directory.glob("part-*.parquet")),
+        *sorted(parts + sums),
         "study.json",
     ]
 
@@ -77,13 +79,10 @@ def test_a_running_dask_scheduler_by_its_address(small, tmp_path):
 def test_the_grid_axes_are_the_dimensions(small):
     _, result = small
     ds = result.to_xarray()
-    assert ds.range_m.dims == (
-        "solver.max_time",
-        "thrust.force",
-        "initial.joint_angle_deg",
-        "initial.launch_angle_deg",
-    )
-    assert ds.range_m.shape == (1, 1, 3, 3)
+    assert ds.range_m.dims == ("initial.joint_angle_deg", "initial.launch_angle_deg")
+    assert ds.range_m.shape == (3, 3)
+    # the one-value axes are fixed settings: scalar coordinates, not dimensions of length 1
+    assert float(ds["solver.max_time"]) == 2.0 and float(ds["thrust.force"]) == 3000.0
     row = result.table.iloc[5]  # joint angle 0.0 (1), launch angle 40 (2)
     got = ds.range_m.sel({"initial.joint_angle_deg": 0.0, "initial.launch_angle_deg": 40.0})
     assert float(got.squeeze()) == row["range_m"]
@@ -139,7 +138,8 @@ def test_failing_flights_are_rows_and_the_study_completes(tmp_path):
     assert calls == [(8, len(result.failed), 8)]
     # the grid dimension and the samples
     ds = result.to_xarray()
-    assert ds.status.dims == ("solver.max_time", "sample") and ds.status.shape == (1, 8)
+    assert ds.status.dims == ("sample",) and ds.status.shape == (8,)
+    assert float(ds["solver.max_time"]) == 1.0  # a one-value axis: a scalar coordinate
 
 
 def test_a_study_directory_is_not_reused_without_resume(small, tmp_path):

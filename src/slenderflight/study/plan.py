@@ -15,17 +15,18 @@ never on the other flights, the worker count or the order flights run in.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Container, Iterator
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.special import ndtr, ndtri
+from scipy.special import log_ndtr, ndtr, ndtri, ndtri_exp
 
 from slenderflight.study.refine import Refinement
 from slenderflight.study.spec import Axis, Draw, StudySpec
 
-__all__ = ["Dimension", "Flight", "Plan", "draw_values"]
+__all__ = ["Dimension", "Flight", "Plan", "check_draws", "draw_values"]
 
 
 @dataclass(frozen=True)
@@ -49,18 +50,74 @@ class Flight:
     values: dict[str, Any]
 
 
+#: A normal draw's standard-normal factor stays within 13.7 in magnitude (NumPy's ziggurat
+#: reaches at most 3.65 + 36.7 / 3.65 from a 53-bit uniform); a normal draw is refused unless
+#: ``mean ± NORMAL_REACH * std`` is a finite float, so that every draw of it is finite.
+NORMAL_REACH = 20.0
+#: The inverse CDF on ``[ndtr(a), ndtr(b)]`` is used while that interval holds a millionth of
+#: ``ndtr(b)`` (more than 2**32 distinct uniforms) and ``ndtr(b)`` is a normal float.
+_RESOLVED = 1e-6
+_TINY = 1e-300
+
+
+def check_draws(spec: StudySpec) -> None:
+    """ValueError unless every draw of ``spec`` gives finite values: a normal draw needs
+    ``|mean| + NORMAL_REACH * std`` finite (a uniform or truncated normal one is always
+    drawn within its finite bounds)."""
+    for i, draw in enumerate(spec.draws):
+        if draw.distribution == "normal" and not math.isfinite(
+            abs(draw.mean) + NORMAL_REACH * draw.std
+        ):
+            raise ValueError(
+                f"draws.{i}.std ({draw.field}): a normal draw reaches mean ± "
+                f"{NORMAL_REACH:g} std, which must be finite (|mean| + {NORMAL_REACH:g} std "
+                f"<= {sys.float_info.max:.4g}); got mean={draw.mean!r}, std={draw.std!r}"
+            )
+
+
+def _uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    """``rng.uniform(low, high)`` bit for bit (``low + (high - low) * u``), and for bounds
+    whose span overflows (``high - low`` beyond the largest float) ``low * (1 - u) + high *
+    u``: two terms of opposite signs, finite, in ``[low, high]``."""
+    u = float(rng.random())
+    span = high - low
+    if math.isfinite(span):
+        return low + span * u
+    return min(max(low * (1.0 - u) + high * u, low), high)
+
+
+def _truncnormal_z(rng: np.random.Generator, a: float, b: float) -> float | None:
+    """A standard normal truncated to ``[a, b]`` (``a <= 0`` or ``b <= 0``: the band's
+    end nearest the mode is ``b``); None when the band lies beyond 1e154 standard
+    deviations, where its draws are ``b`` to double precision."""
+    pa, pb = float(ndtr(a)), float(ndtr(b))
+    if pb > _TINY and pb - pa > _RESOLVED * pb:
+        return float(ndtri(rng.uniform(pa, pb)))
+    # the inverse CDF in logarithms: u = ndtr(b) * (1 - q * w), q the band's share of ndtr(b)
+    w = float(rng.random())
+    lpa, lpb = float(log_ndtr(a)), float(log_ndtr(b))
+    if not math.isfinite(lpb):
+        return None
+    q = -math.expm1(lpa - lpb)
+    if q < _RESOLVED:  # a band so narrow that the density is flat across it (to 1e-6)
+        return a + (b - a) * w
+    return float(ndtri_exp(lpb + math.log1p(-q * w)))
+
+
 def _draw(rng: np.random.Generator, draw: Draw) -> float:
     if draw.distribution == "normal":
         return float(rng.normal(draw.mean, draw.std))
     if draw.distribution == "uniform":
-        return float(rng.uniform(draw.low, draw.high))
+        return _uniform(rng, draw.low, draw.high)
     # truncated normal by the inverse CDF, in the lower tail for accuracy
     a, b = (draw.low - draw.mean) / draw.std, (draw.high - draw.mean) / draw.std
     sign = 1.0
     if a > 0.0:
         a, b, sign = -b, -a, -1.0
-    u = rng.uniform(ndtr(a), ndtr(b))
-    z = sign * float(ndtri(u))
+    z = _truncnormal_z(rng, a, b)
+    if z is None:  # the band's end nearest the mean
+        return draw.high if sign > 0.0 else draw.low
+    z = sign * z
     return min(max(draw.mean + draw.std * z, draw.low), draw.high)
 
 
@@ -69,7 +126,13 @@ def draw_values(spec: StudySpec, index: int) -> dict[str, float]:
     if not spec.draws:
         return {}
     rng = np.random.default_rng(np.random.SeedSequence(spec.seed, spawn_key=(index,)))
-    return {draw.field: _draw(rng, draw) for draw in spec.draws}
+    values = {}
+    for i, draw in enumerate(spec.draws):
+        value = _draw(rng, draw)
+        if not math.isfinite(value):  # check_draws rules this out; never a silent inf
+            raise ValueError(f"draws.{i} ({draw.field}) drew {value} for flight {index}")
+        values[draw.field] = value
+    return values
 
 
 def _lattice(spec: StudySpec, axis: Axis) -> list:
@@ -103,7 +166,9 @@ class Plan:
 
     @classmethod
     def of(cls, spec: StudySpec) -> Plan:
-        """The plan of ``spec``."""
+        """The plan of ``spec`` (ValueError for draws that would not be finite:
+        :func:`check_draws`)."""
+        check_draws(spec)
         dims: list[Dimension] = []
         zipped: Dimension | None = None
         for axis in spec.axes:
