@@ -697,17 +697,23 @@ def run(
     store: str | os.PathLike | None = None,
     resume: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
+    scheduler_timeout: float = 10.0,
 ) -> Reproduction:
     """Run the stability analysis and every flight of ``plan`` (default: the full set).
 
     The flights are a study (:func:`flights_study`) flown by
     :func:`slenderflight.study.study` on ``executor`` (or Dask: ``scheduler`` /
     ``dask_local``) into the study store ``store`` (default: a temporary directory,
-    removed afterwards); ``resume`` continues the flights already in ``store``.
+    removed afterwards); ``resume`` continues the flights already in ``store``. A
+    ``scheduler`` is checked first, within about ``scheduler_timeout`` seconds
+    (:class:`~slenderflight.study.run.SchedulerError`, before the stability sweep).
     ``progress(done, failed, total)`` as flights finish. A flight that fails raises a
     ``RuntimeError`` naming its key (the store keeps what was flown)."""
     from slenderflight.study import study
+    from slenderflight.study.run import check_scheduler
 
+    if scheduler is not None:  # fail before the stability sweep, not minutes later
+        check_scheduler(scheduler, scheduler_timeout)
     plan = Plan.full() if plan is None else plan
     start = time.perf_counter()
     speeds = np.asarray(plan.stability_speeds, float)
@@ -736,6 +742,7 @@ def run(
             dask_local=dask_local,
             resume=resume,
             progress=progress,
+            scheduler_timeout=scheduler_timeout,
         ).table
     finally:
         if store is None:

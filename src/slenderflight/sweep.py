@@ -22,6 +22,7 @@ import numpy as np
 from slenderflight.assembly import assemble
 from slenderflight.case import Case
 from slenderflight.simulation import simulate
+from slenderflight.workers import watch_parent
 
 
 @dataclass(frozen=True)
@@ -139,7 +140,10 @@ def run_flights(
         return [records[k] for k in keys]
 
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, total), mp_context=context) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=min(workers, total), mp_context=context, initializer=watch_parent
+    )
+    with pool:
         pending = {pool.submit(fly, job): job for job in jobs}
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)

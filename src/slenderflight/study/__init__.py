@@ -7,17 +7,29 @@ Parquet store in the output directory (:func:`read_table` reads it back).
 """
 
 from slenderflight.study.plan import Flight, Plan, draw_values
-from slenderflight.study.run import EXECUTORS, StudyResult, fly_row, open_study, study
+from slenderflight.study.run import (
+    EXECUTORS,
+    SchedulerError,
+    StudyResult,
+    check_scheduler,
+    fly_row,
+    open_study,
+    study,
+)
 from slenderflight.study.spec import Study, StudySpec, load_study, study_from_dict, study_from_toml
-from slenderflight.study.store import read_table
+from slenderflight.study.store import DamagedPartWarning, StoreError, read_table
 
 __all__ = [
     "EXECUTORS",
+    "DamagedPartWarning",
     "Flight",
     "Plan",
+    "SchedulerError",
+    "StoreError",
     "Study",
     "StudyResult",
     "StudySpec",
+    "check_scheduler",
     "draw_values",
     "fly_row",
     "load_study",

@@ -6,10 +6,12 @@ Executors (every one gives the same rows, bit for bit, but ``wall_time_s``):
 * ``threads`` (the default): a thread pool in this process (the compiled flight releases
   the GIL, so the threads share the cores; nothing is pickled);
 * ``processes``: a ``spawn`` process pool; the base case is sent once per worker (its
-  initializer), each flight as its index and values;
-* ``dask``: a ``distributed.Client`` on ``scheduler`` (an address) or on a
-  ``LocalCluster`` of ``dask_local`` single-threaded worker processes; the base case is
-  scattered once to every worker.
+  initializer, which also makes the worker exit when this process dies, SIGKILL included:
+  :func:`watch_parent`), each flight as its index and values;
+* ``dask``: a ``distributed.Client`` on ``scheduler`` (an address, checked within
+  ``scheduler_timeout``: :func:`check_scheduler`) or on a ``LocalCluster`` of
+  ``dask_local`` single-threaded worker processes (no fixed port; its workers exit with
+  their nanny, in this process); the base case is scattered once to every worker.
 
 Every flight is wrapped: a case the draws make invalid or any exception is a row with
 status ``error`` and the message; a flight that stops at a limit, fails or runs out of
@@ -19,8 +21,12 @@ its wall-time budget is a row with that status. Rows go to the store as flights 
 
 from __future__ import annotations
 
+import math
 import multiprocessing
+import multiprocessing.connection
 import os
+import socket
+import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Iterator
@@ -54,6 +60,7 @@ from slenderflight.study.spec import (
 )
 from slenderflight.study.store import SUMMARY_COLUMNS, Store, columns, read_table, study_meta
 from slenderflight.sweep import default_workers
+from slenderflight.workers import watch_parent
 
 EXECUTORS = ("serial", "threads", "processes", "dask")
 #: Statuses of a flight that went as planned; any other row counts as failed.
@@ -61,12 +68,15 @@ OK_STATUSES = ("impact", "max_time")
 
 __all__ = [
     "EXECUTORS",
+    "SchedulerError",
     "StudyResult",
+    "check_scheduler",
     "fly_row",
     "histories",
     "open_study",
     "samples",
     "study",
+    "watch_parent",
 ]
 
 
@@ -189,6 +199,7 @@ _WORKER: Work | None = None  # this worker process's Work (set by the pool's ini
 
 def _init_worker(work: Work) -> None:
     global _WORKER
+    watch_parent()
     _WORKER = work
 
 
@@ -260,14 +271,24 @@ class StudyResult:
 def open_study(directory: str | os.PathLike) -> StudyResult:
     """The study in ``directory`` (its ``study.json`` and every committed row), as
     :func:`study` returned it; a study still running or killed gives the rows so far."""
-    import json
-
-    from slenderflight.study.store import STUDY_JSON
+    from slenderflight.study.store import STUDY_JSON, StoreError, read_meta
 
     directory = Path(directory)
-    meta = json.loads((directory / STUDY_JSON).read_text(encoding="utf-8"))
-    spec = StudySpec.model_validate(meta["spec"])
-    return StudyResult(read_table(directory), Plan.of(spec), directory)
+    meta = read_meta(directory)
+    try:
+        plan = Plan.of(StudySpec.model_validate(meta["spec"]))
+    except ValueError as err:  # pydantic's ValidationError is a ValueError
+        problems = getattr(err, "errors", lambda: [])()
+        if problems:
+            where = ".".join(str(p) for p in problems[0]["loc"]) or "spec"
+            reason = f"{where}: {problems[0]['msg']}"
+        else:
+            reason = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise StoreError(
+            f"{directory / STUDY_JSON} is not a valid study description: its 'spec' is "
+            f"not a valid study ({reason})"
+        ) from None
+    return StudyResult(read_table(directory), plan, directory)
 
 
 def _check_workers(workers: int | None) -> int:
@@ -288,6 +309,7 @@ def study(
     resume: bool = False,
     progress: Callable[[int, int, int], None] | None = None,
     part_seconds: float = 1.0,
+    scheduler_timeout: float = 10.0,
 ) -> StudyResult:
     """Fly every flight of a study (a :class:`Study`, or a study file) into ``out_dir``.
 
@@ -297,6 +319,12 @@ def study(
     only the missing indices. ``progress(done, failed, total)`` is called in this process
     as rows arrive (``done`` counts the rows from before a resume). Rows are committed to
     the store at least every ``part_seconds``. Returns the whole table (earlier rows too).
+
+    The executor is opened before the store: a scheduler that cannot be used within about
+    ``scheduler_timeout`` seconds (refused, silent, not Dask, no worker: :class:`SchedulerError`,
+    one line naming the address and the timeout) leaves nothing in ``out_dir``. Workers
+    that this process starts exit with it, even when it is killed (:func:`watch_parent`;
+    Dask's own workers watch their nanny).
     """
     if isinstance(spec_or_path, StudySpec):
         spec_or_path = Study(spec_or_path, base_case(spec_or_path))
@@ -310,6 +338,7 @@ def study(
     workers = _check_workers(workers)
     if dask_local is not None and int(dask_local) < 1:
         raise ValueError(f"dask_local must be >= 1; got {dask_local}")
+    scheduler_timeout = _scheduler_timeout(scheduler_timeout)
     spec, base = the_study.spec, the_study.base
     plan = Plan.of(spec)
     fields = {f: list(v) for d in plan.dims for f, v in d.coords.items()}
@@ -332,10 +361,16 @@ def study(
         "processes": _processes,
         "dask": _dask,
     }[executor]
-    options = {"workers": workers, "scheduler": scheduler, "dask_local": dask_local}
+    options = {
+        "workers": workers,
+        "scheduler": scheduler,
+        "dask_local": dask_local,
+        "timeout": scheduler_timeout,
+    }
+    # the executor first: one that cannot start leaves no store behind (a plain retry works)
     with (
-        Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store,
         open_executor(work, tick=part_seconds, **options) as run,
+        Store(out_dir, meta, schema, resume=resume, part_seconds=part_seconds) as store,
     ):
         flights = _Flights(plan, store, run, progress)
         first = SCREEN if spec.ladder is not None else FULL
@@ -499,23 +534,34 @@ def _processes(work: Work, *, workers, tick, **_):
 
 
 @contextmanager
-def _dask(work: Work, *, workers, scheduler, dask_local, tick, **_):
+def _dask(work: Work, *, workers, scheduler, dask_local, tick, timeout=10.0, **_):
     from distributed import Client, LocalCluster
     from distributed import wait as dask_wait
 
     cluster = None
     if scheduler is not None:
-        client = Client(scheduler)
+        client = _client(scheduler, timeout)
     else:
+        # no fixed port: the scheduler's HTTP server (its routes even without a dashboard)
+        # would take 8787, or warn that it is in use beside a user's running Dask
         cluster = LocalCluster(
             n_workers=int(dask_local or workers),
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address="127.0.0.1:0",
+            scheduler_kwargs={"dashboard": False},
         )
         client = Client(cluster)
     try:
-        work_future = client.scatter(work, broadcast=True)
+        try:
+            work_future = client.scatter(work, broadcast=True)
+        except TimeoutError:
+            if scheduler is None:
+                raise
+            raise SchedulerError(
+                f"the Dask scheduler at {scheduler} has no worker (none joined within the "
+                f"scheduler timeout, {timeout:g} s)"
+            ) from None
         window = 4 * max(1, len(client.scheduler_info().get("workers", {})) or workers)
 
         def run(tasks) -> Iterator[dict | None]:
@@ -549,3 +595,164 @@ def _dask(work: Work, *, workers, scheduler, dask_local, tick, **_):
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+# ---------------------------------------------------------------- Dask
+#: Seconds that the check of a scheduler may run past its timeout (for the handshake that
+#: follows a connection made just before the timeout).
+_GRACE = 0.5
+
+
+class SchedulerError(ConnectionError, ValueError):
+    """No Dask scheduler to run a study on at the address given: an invalid address, none
+    reachable, one that refuses, never answers or does not speak Dask's protocol, not a
+    scheduler, or one that no worker joins within the timeout. One line naming the address
+    and the timeout; a ``ValueError`` too, so the command line makes it a usage error
+    (exit status 2)."""
+
+
+def _scheduler_timeout(timeout) -> float:
+    try:
+        seconds = float(timeout)
+    except (TypeError, ValueError):
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise ValueError(f"scheduler_timeout must be a number of seconds > 0; got {timeout!r}")
+    return seconds
+
+
+def _line(err: BaseException) -> str:
+    return " ".join(str(err).split()) or type(err).__name__
+
+
+async def _why_unreachable(scheme: str, loc: str) -> str:
+    """Why no connection to ``loc`` could be made: one plain TCP attempt of at most
+    ``_GRACE`` seconds (Dask's connect retries until its timeout and keeps no reason)."""
+    import asyncio
+
+    from distributed.comm.addressing import parse_host_port
+
+    if scheme not in ("tcp", "tls", "ws", "wss"):
+        return "no connection"
+    host, port = parse_host_port(loc)
+    try:
+        _, writer = await asyncio.wait_for(asyncio.open_connection(host, port), _GRACE)
+    except ConnectionRefusedError:
+        return "connection refused"
+    except socket.gaierror:
+        return f"unknown host {host!r}"
+    except TimeoutError:
+        return "no answer"
+    except OSError as err:
+        return err.strerror or _line(err)
+    writer.close()
+    return "it was not listening in time"
+
+
+def check_scheduler(address: str, timeout: float = 10.0) -> dict:
+    """The identity of the Dask scheduler at ``address`` (Dask's ``identity`` reply),
+    connected to and asked within about ``timeout`` seconds (a silent listener, whose
+    handshake Dask's own connect would wait on for ever, included), in a thread of its own;
+    :class:`SchedulerError` naming the address, the timeout and what went wrong
+    otherwise."""
+    import asyncio
+
+    from distributed.comm import connect, parse_address
+    from distributed.comm.addressing import parse_host_port
+    from distributed.comm.registry import get_backend
+    from distributed.security import Security
+
+    timeout = _scheduler_timeout(timeout)
+    address = str(address)
+
+    def fail(what: str) -> SchedulerError:
+        return SchedulerError(
+            f"no Dask scheduler to use at {address} (scheduler timeout {timeout:g} s): {what}"
+        )
+
+    try:
+        scheme, loc = parse_address(address)
+        get_backend(scheme)
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            parse_host_port(loc)
+    except (ValueError, TypeError) as err:
+        raise SchedulerError(f"invalid Dask scheduler address {address!r}: {_line(err)}") from None
+    connection_args = Security().get_connection_args("client")
+    stage = ["connect"]
+
+    async def identity() -> dict:
+        try:
+            comm = await connect(address, timeout=timeout, **connection_args)
+        except OSError as err:
+            if not str(err).startswith("Timed out trying to connect"):
+                raise
+            stage[0] = "unreachable"
+            raise _Unreachable(await _why_unreachable(scheme, loc)) from None
+        stage[0] = "identity"
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    async def bounded() -> dict:
+        return await asyncio.wait_for(identity(), timeout + 2 * _GRACE)
+
+    box: dict[str, Any] = {}
+
+    def probe() -> None:
+        try:
+            box["reply"] = asyncio.run(bounded())
+        except BaseException as err:  # handed to the caller's thread
+            box["error"] = err
+
+    # a thread of its own: an event loop whatever runs in the caller's thread, and a name
+    # lookup that outlives the timeout does not hold the caller (a daemon, never joined)
+    thread = threading.Thread(target=probe, name="slenderflight-check-scheduler", daemon=True)
+    thread.start()
+    thread.join(timeout + 4 * _GRACE)
+    err = box.get("error")
+    if isinstance(err, _Unreachable):
+        raise fail(f"cannot connect ({err})") from None
+    if thread.is_alive() or isinstance(err, TimeoutError):
+        if stage[0] == "unreachable":
+            raise fail("cannot connect (no answer)") from None
+        if stage[0] == "connect":
+            raise fail("it accepted the connection but sent no Dask handshake") from None
+        raise fail("it did not answer Dask's identity request") from None
+    if isinstance(err, MemoryError):
+        raise fail(
+            "it does not speak Dask's protocol (it announced an impossible message size)"
+        ) from None
+    if isinstance(err, OSError):
+        raise fail(f"the connection failed or was closed ({_line(err)[:200]})") from None
+    if err is not None:
+        raise fail(
+            f"the Dask handshake failed ({type(err).__name__}: {_line(err)[:200]})"
+        ) from None
+    reply = box.get("reply")
+    if isinstance(reply, dict) and isinstance(reply.get("workers"), dict):
+        return reply  # a scheduler's identity lists its workers (a subclass's "type" too)
+    kind = reply.get("type") if isinstance(reply, dict) else None
+    if isinstance(kind, str):
+        raise fail(f"it is a Dask {kind}, not a scheduler")
+    raise fail("it does not speak Dask's protocol (its reply is not Dask's)")
+
+
+class _Unreachable(Exception):
+    """No connection within the timeout; the message says why."""
+
+
+def _client(address: str, timeout: float):
+    """A ``distributed.Client`` on the scheduler at ``address`` (checked first:
+    :func:`check_scheduler`)."""
+    from distributed import Client
+
+    check_scheduler(address, timeout)
+    try:
+        return Client(address, timeout=timeout)
+    except Exception as err:
+        raise SchedulerError(
+            f"no Dask scheduler to use at {address} (scheduler timeout {timeout:g} s): "
+            f"the client could not start ({_line(err)})"
+        ) from None
