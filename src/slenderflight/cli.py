@@ -159,26 +159,33 @@ def _output_set(directory, command: str):
 def _write_set(outputs, stage, meta: dict) -> list[Path]:
     """Stage the files with ``stage(outputs)`` and swap them in as one set.
 
-    On any failure the set is marked failed in the manifest (never a mixture of two runs).
+    A failure before the swap (staging: a full disk, Ctrl-C) leaves the directory as it
+    was, the previous set complete; one inside the swap marks the set failed in the manifest
+    (never a mixture of two runs).
     """
     from slenderflight.output import WriteError, describe_os_error
+
+    def outcome(kept: bool) -> str:
+        if kept:
+            return (
+                f"nothing of this run was written (its previous {outputs.command} set, if any, "
+                "is kept as it was)"
+            )
+        return f"its {outputs.command} set is marked failed in manifest.json"
 
     try:
         stage(outputs)
         return outputs.commit(**meta)
     except KeyboardInterrupt:
-        outputs.fail("interrupted while writing", **meta)
+        kept = outputs.fail("interrupted while writing", **meta)
         raise Interrupted(
-            f"interrupted while writing {outputs.directory}; its {outputs.command} set is "
-            "marked failed in manifest.json"
+            f"interrupted while writing {outputs.directory}; {outcome(kept)}"
         ) from None
     except (WriteError, OSError) as err:  # OSError: a library writing into the staging dir
         if not isinstance(err, WriteError):
             err = f"cannot write the results to {outputs.directory}: {describe_os_error(err)}"
-        outputs.fail(str(err), **meta)
-        raise WriteError(
-            f"{err}; the {outputs.command} set there is marked failed in manifest.json"
-        ) from None
+        kept = outputs.fail(str(err), **meta)
+        raise WriteError(f"{err}; {outcome(kept)}") from None
     except BaseException as err:
         outputs.fail(f"{type(err).__name__}: {err}", **meta)
         raise
@@ -363,7 +370,7 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
         for name, ds in datasets.items():
             stem = name.replace(", ", "_").replace(" ", "_").replace("/", "-")
-            out.write_bytes(f"stability_{stem}.nc", bytes(ds.to_netcdf(engine="h5netcdf")))
+            out.write_netcdf(f"stability_{stem}.nc", ds)
         out.write_bytes("stability.csv", pd.concat(rows).to_csv(index=False))
         if study:
             out.write_bytes("divergence_vs_modes.csv", pd.DataFrame(study).to_csv(index=False))
@@ -378,43 +385,126 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
 
 def _check_executor_options(args) -> None:
+    import math
+
     for option, value in (("--workers", args.workers), ("--dask-local", args.dask_local)):
         if value is not None and value < 1:
             raise UsageError(f"{option} must be >= 1; got {value}")
+    timeout = args.scheduler_timeout
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise UsageError(f"--scheduler-timeout must be a number of seconds > 0; got {timeout:g}")
+    dask = "--scheduler" if args.scheduler is not None else None
+    dask = "--dask-local" if args.dask_local is not None else dask
+    if dask is not None and args.executor not in (None, "dask"):
+        raise UsageError(
+            f"--executor {args.executor} and {dask} ask for different executors "
+            f"({dask} runs the flights on Dask): give one of them"
+        )
 
 
 def _execution(args) -> dict:
     """The options of :func:`_executor_options` as keywords of ``study`` / ``reproduce.run``."""
     return {
         "workers": args.workers,
-        "executor": args.executor,
+        "executor": args.executor or "threads",
         "scheduler": args.scheduler,
         "dask_local": args.dask_local,
         "resume": args.resume,
+        "scheduler_timeout": args.scheduler_timeout,
     }
 
 
-class _ProgressBar:
-    """A tqdm bar on stderr fed by a study's ``progress(done, failed, total)``."""
+#: On a stream that is not a terminal, about this many progress lines over a study.
+PROGRESS_LINES = 10
 
-    def __init__(self) -> None:
+
+def _is_terminal(stream) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, OSError, ValueError):  # no isatty, or a closed stream
+        return False
+
+
+class _ProgressBar:
+    """A study's ``progress(done, failed, total)`` on stderr: a tqdm bar on a terminal;
+    on anything else (a log file, a pipe) plain lines, each state at most once: the first,
+    one each time another tenth of the flights is done (:data:`PROGRESS_LINES`) and the
+    last."""
+
+    def __init__(self, stream=None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.terminal = _is_terminal(self.stream)
         self.bar = None
+        self.start = time.perf_counter()
+        self.last: tuple[int, int, int] | None = None  # the latest state reported
+        self.shown: tuple[int, int, int] | None = None  # the state of the latest line
 
     def __call__(self, done: int, failed: int, total: int) -> None:
+        if not self.terminal:
+            self.last = (done, failed, total)
+            step = max(1, -(-total // PROGRESS_LINES))
+            due = (
+                self.shown is None
+                or done == total
+                or done // step > min(self.shown[0], total) // step
+            )
+            if total > 0 and due and self.last != self.shown:  # total 0: not known yet
+                self._line(self.last)
+            return
         if self.bar is None:
             from tqdm import tqdm
 
             self.bar = tqdm(
-                total=total, initial=done, unit="flight", file=sys.stderr, dynamic_ncols=True
+                total=total, initial=done, unit="flight", file=self.stream, dynamic_ncols=True
             )
         if self.bar.total != total:  # a refined study or a ladder learns its total as it goes
             self.bar.total = total
+        self.bar.set_postfix_str(f"failed {failed}", refresh=False)  # drawn by the update
         self.bar.update(done - self.bar.n)
-        self.bar.set_postfix_str(f"failed {failed}")
+
+    def _line(self, state: tuple[int, int, int]) -> None:
+        done, failed, total = state
+        share = f" ({100 * done / total:.0f} %)" if total else ""
+        elapsed = time.perf_counter() - self.start
+        self.stream.write(f"flights: {done} of {total}{share}, {failed} failed, {elapsed:.0f} s\n")
+        self.stream.flush()
+        self.shown = state
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+        elif self.last is not None and self.last[2] > 0 and self.last != self.shown:
+            self._line(self.last)  # where the study stopped
+
+
+def _check_reproduce_store(store: Path) -> None:
+    """Refuse a ``.NAME.flights`` beside the report that is not the flight store of a
+    reproduce (its ``study.json`` says so): whatever else is there is never removed (nor
+    continued by ``--resume``). An empty directory is a run killed before it began."""
+    from slenderflight.study.store import FORMAT, STUDY_JSON
+
+    if not store.exists() and not store.is_symlink():
+        return
+    if store.is_symlink() or not store.is_dir():
+        why = "is not a directory"
+    elif not any(True for _ in store.iterdir()):
+        return
+    else:
+        try:
+            meta = json.loads((store / STUDY_JSON).read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            meta = None
+        spec = meta.get("spec") if isinstance(meta, dict) else None
+        if isinstance(spec, dict) and meta.get("format") == FORMAT:
+            if spec.get("name") == "reproduce":
+                return
+            why = f"holds another study ({spec.get('name')!r}), not the flights of a reproduce"
+        else:
+            why = f"holds no {STUDY_JSON} of the flights of a reproduce"
+    raise UsageError(
+        f"{store} {why}; reproduce keeps its flights there and would remove it: move it "
+        "away or give another -o"
+    )
 
 
 def cmd_reproduce(args) -> int:
@@ -431,6 +521,7 @@ def cmd_reproduce(args) -> int:
     target = Path(args.output)
     store = target.parent / f".{target.name}.flights"  # the flights' study store
     with ReportDirectory(target) as out:  # checked and locked before the work
+        _check_reproduce_store(store)
         if store.exists() and not args.resume:
             print(
                 f"removing the flights of an unfinished run in {store} (--resume continues them)",
@@ -570,34 +661,111 @@ def cmd_study_plot(args) -> int:
 #: The packaged example cases besides the paper's (``slenderflight example --name``), with
 #: the files each needs beside it.
 EXAMPLES = {"hpr-m2245": ("hpr_m2245.toml", ("Cesaroni_9977M2245-P.eng",))}
+#: Where the packaged files are, inside the package.
+_CASE_EXAMPLES, _STUDY_EXAMPLES = "examples", "study/examples"
+
+
+def _package_file(relative: str):
+    from importlib.resources import files
+
+    node = files("slenderflight")  # not slenderflight.study: that would load pyarrow
+    for part in relative.split("/"):
+        node = node / part
+    return node
+
+
+def study_examples() -> dict[str, str]:
+    """The packaged study files (``slenderflight example --study NAME``): name -> file
+    name in ``slenderflight/study/examples`` (the name is the file's stem with hyphens)."""
+    names = sorted(
+        entry.name
+        for entry in _package_file(_STUDY_EXAMPLES).iterdir()
+        if entry.name.endswith(".toml")
+    )
+    return {name[: -len(".toml")].replace("_", "-"): name for name in names}
+
+
+def _example_name(text: str) -> str:
+    return text.replace("_", "-")
+
+
+def _study_example_files(name: str, output: str | None) -> list[tuple[Path, str]]:
+    """The packaged study ``name`` as (path, text) to write: the study file at ``output``
+    (default its own name) and, when its base is a packaged example case, that case and
+    the files it needs beside it, its ``base_file`` rewritten to the case beside it."""
+    import posixpath
+    import re
+    import tomllib
+
+    file_name = study_examples()[name]
+    text = _package_file(f"{_STUDY_EXAMPLES}/{file_name}").read_text("utf-8")
+    target = Path(file_name if output is None else output)
+    files = [(target, text)]
+    base_file = tomllib.loads(text).get("base_file")
+    if base_file is None:
+        return files
+    packaged = posixpath.normpath(posixpath.join(_STUDY_EXAMPLES, base_file))
+    needs = {f"{_CASE_EXAMPLES}/{case}": (case, extra) for case, extra in EXAMPLES.values()}
+    if packaged not in needs:  # a packaging error: tests/cli/test_cli_friction.py
+        raise UsageError(f"the packaged study {name} names a base_file that is not packaged")
+    case, extra = needs[packaged]
+    pattern = re.compile(r"""^(base_file\s*=\s*)(["'])[^"'\n]*\2""", re.MULTILINE)
+    text, n = pattern.subn(lambda m: f'{m.group(1)}"{case}"', text, count=1)
+    assert n == 1 and tomllib.loads(text)["base_file"] == case
+    files[0] = (target, text)
+    for extra_name in (case, *extra):
+        source = _package_file(f"{_CASE_EXAMPLES}/{extra_name}").read_text("utf-8")
+        files.append((target.parent / extra_name, source))
+    return files
+
+
+def _check_new_files(paths: list[Path], force: bool) -> None:
+    """Before anything is written: each file writable, no two the same, and none there
+    already unless ``force`` (UsageError naming them)."""
+    from slenderflight.output import check_file_target
+
+    seen: dict[Path, Path] = {}
+    for path in paths:
+        check_file_target(path)
+        key = Path(os.path.abspath(path))
+        if key in seen:
+            raise UsageError(f"{path} would be written twice: give -o another file name")
+        seen[key] = path
+    there = [str(p) for p in paths if p.exists() or p.is_symlink()]
+    if there and not force:
+        verb = "exists" if len(there) == 1 else "exist"
+        raise UsageError(
+            f"{', '.join(there)} already {verb}; nothing written (give --force to overwrite)"
+        )
 
 
 def cmd_example(args) -> int:
-    """Write the built-in paper case (or a packaged example, with its motor file beside it)
-    as a TOML case file (temporary file, then rename)."""
-    from importlib.resources import files
+    """Write the built-in paper case, a packaged example case (with its motor file beside
+    it) or a packaged study file (with the case files it needs); each file through a
+    temporary file and a rename, none over an existing file without ``--force``."""
+    from slenderflight.output import package_version, write_file_atomic
 
-    from slenderflight.output import check_file_target, package_version, write_file_atomic
-
-    if args.name == "paper":
-        args.output = "paper_case.toml" if args.output is None else args.output
-        check_file_target(args.output)
-        text = f"# written by slenderflight {package_version()}\n" + case_to_toml(
-            paper_case(args.modes)
-        )
-        path = write_file_atomic(args.output, text)
-        print(f"wrote {path}")
-        return 0
-    if args.modes != 2:
-        raise UsageError("--modes is for the paper case; edit n_modes in the example's file")
-    case_file, extra = EXAMPLES[args.name]
-    output = "hpr_m2245.toml" if args.output is None else args.output
-    folder = Path(output).parent
-    source = files("slenderflight") / "examples"
-    targets = [(case_file, Path(output))] + [(name, folder / name) for name in extra]
-    for _, target in targets:
-        check_file_target(target)
-    written = [write_file_atomic(t, (source / name).read_text("utf-8")) for name, t in targets]
+    if args.study is not None:
+        if args.modes is not None:
+            raise UsageError("--modes is for the paper case; a study sets its own base_modes")
+        files = _study_example_files(args.study, args.output)
+    elif args.name in (None, "paper"):
+        output = "paper_case.toml" if args.output is None else args.output
+        modes = 2 if args.modes is None else args.modes
+        text = f"# written by slenderflight {package_version()}\n" + case_to_toml(paper_case(modes))
+        files = [(Path(output), text)]
+    else:
+        if args.modes is not None:
+            raise UsageError("--modes is for the paper case; edit n_modes in the example's file")
+        case_file, extra = EXAMPLES[args.name]
+        output = Path(case_file if args.output is None else args.output)
+        files = [
+            (target, _package_file(f"{_CASE_EXAMPLES}/{name}").read_text("utf-8"))
+            for name, target in [(case_file, output)]
+            + [(name, output.parent / name) for name in extra]
+        ]
+    _check_new_files([path for path, _ in files], args.force)
+    written = [write_file_atomic(path, text) for path, text in files]
     print(f"wrote {', '.join(str(p) for p in written)}")
     return 0
 
@@ -610,25 +778,45 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _executor_options(parser, resume_help: str) -> None:
-    """--workers, --executor, --scheduler | --dask-local and --resume (study, reproduce)."""
+    """--workers, --executor, --scheduler | --dask-local, --scheduler-timeout and --resume
+    (study, reproduce)."""
     parser.add_argument(
         "--workers", type=int, default=None, help="threads or processes (default: one per core)"
     )
     parser.add_argument(
-        "--executor", choices=STUDY_EXECUTORS, default="threads", help="where flights run (threads)"
+        "--executor",
+        choices=STUDY_EXECUTORS,
+        default=None,  # given or not: --scheduler / --dask-local refuse any but dask
+        help="where flights run (default: threads; dask with --scheduler or --dask-local)",
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--scheduler", default=None, help="a Dask scheduler's address")
     where.add_argument(
         "--dask-local", type=int, default=None, help="a Dask LocalCluster of N worker processes"
     )
+    parser.add_argument(
+        "--scheduler-timeout",
+        type=float,
+        default=10.0,
+        metavar="SECONDS",
+        help="how long to try the Dask scheduler at --scheduler (default 10)",
+    )
     parser.add_argument("--resume", action="store_true", help=resume_help)
+
+
+def _wrap(*paragraphs: str) -> str:
+    """Paragraphs for a RawDescriptionHelpFormatter: wrapped, never inside a name."""
+    import textwrap
+
+    fill = {"width": 79, "break_on_hyphens": False, "break_long_words": False}
+    return "\n\n".join(textwrap.fill(p, **fill) for p in paragraphs)
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``slenderflight`` command."""
     parser = _Parser(prog="slenderflight", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
+    studies = study_examples()  # the packaged study files (example --study)
 
     run = sub.add_parser("run", help="fly a case until ground impact")
     run.add_argument("case", nargs="?", help="case file (TOML)")
@@ -671,7 +859,23 @@ def build_parser() -> argparse.ArgumentParser:
     rep.set_defaults(func=cmd_reproduce)
 
     stu = sub.add_parser(
-        "study", help="fly a study (grid axes, Monte Carlo draws) into a Parquet store"
+        "study",
+        help="fly a study (grid axes, Monte Carlo draws) into a Parquet store",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        description=_wrap(
+            "Fly every flight of a study file into a Parquet store (one row per flight), "
+            "with a progress bar on stderr (on a terminal; elsewhere a line per tenth of "
+            "the flights); `slenderflight study-plot DIR` draws it."
+        ),
+        epilog=_wrap(
+            "The study file (TOML) takes a base case (base = 'paper' or base_file) and "
+            "varies dotted case fields on [[axes]] (values or range, mode cross or zip) and "
+            "by [[draws]] (normal, uniform, truncnormal), with [outputs], [refine] and "
+            "[ladder]. Its format: the README's 'Studies' section and docs/studies.md of "
+            "the source, or `python -m pydoc slenderflight.study.spec`.",
+            "To start from a packaged study: `slenderflight example --study NAME -o FILE`, "
+            f"NAME one of {', '.join(studies)}.",
+        ),
     )
     stu.add_argument("study", help="study file (TOML)")
     stu.add_argument("-o", "--output", required=True, help="study directory (the store)")
@@ -687,19 +891,42 @@ def build_parser() -> argparse.ArgumentParser:
     spl.set_defaults(func=cmd_study_plot)
 
     example = sub.add_parser(
-        "example", help="write the paper's test case (or a packaged example) as a case file"
+        "example",
+        help="write the paper's test case, a packaged example case or a packaged study file",
+        description="Write the paper's test case (default), a packaged example case "
+        "(--name) or a packaged study file (--study) to start from. An existing file is "
+        "never overwritten without --force.",
     )
-    example.add_argument(
+    which = example.add_mutually_exclusive_group()
+    which.add_argument(
         "--name",
         choices=("paper", *EXAMPLES),
-        default="paper",
+        default=None,
         help="paper (default), or hpr-m2245: a high-power rocket on a real motor with "
         "burn-off, Mach tables, ISA, wind and a gust (its motor file is written beside it)",
     )
-    example.add_argument(
-        "-o", "--output", default=None, help="file to write (paper_case.toml, hpr_m2245.toml)"
+    which.add_argument(
+        "--study",
+        type=_example_name,
+        choices=tuple(studies),
+        default=None,
+        metavar="NAME",
+        help=f"a packaged study file: {', '.join(studies)} (a case file it is based on is "
+        "written beside it); then: slenderflight study FILE -o DIR",
     )
-    example.add_argument("--modes", type=int, default=2, help="bending modes per section")
+    example.add_argument(
+        "-o",
+        "--output",
+        default=None,
+        help="file to write (default paper_case.toml, hpr_m2245.toml, or the study's own "
+        "file name, e.g. table7_map.toml); files it needs go beside it",
+    )
+    example.add_argument(
+        "--modes", type=int, default=None, help="bending modes per section (paper case; 2)"
+    )
+    example.add_argument(
+        "--force", action="store_true", help="overwrite files that exist (default: refuse)"
+    )
     example.set_defaults(func=cmd_example)
     return parser
 

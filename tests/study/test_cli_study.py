@@ -86,7 +86,8 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
         timeout=HANG,
     )
     assert resumed.returncode == 0, resumed.stderr
-    assert f"{len(before)}/48" in resumed.stderr  # the bar starts at the rows kept
+    # the progress (plain lines off a terminal) starts at the rows kept
+    assert f"flights: {len(before)} of 48 " in resumed.stderr
     after = read_table(out)
     assert list(after["index"]) == list(range(48))
     assert not list(out.glob(".part-tmp-*"))

@@ -410,6 +410,6 @@ def test_the_map_of_a_monte_carlo_grid_takes_each_points_most_frequent_region(tm
     spec = {"samples": 3, "draws": [DRAW], "axes": axes}
     ds = _over_samples(synthetic_result(spec, tmp_path).map_dataset())
     assert "sample" not in ds.dims
-    assert list(ds["final_joint_region"].values[:, 0]) == ["upper", "lower"]
-    np.testing.assert_allclose(ds["range_m"].values[:, 0], 1e3 * (4.0 + 3.2) + 10.0)
+    assert list(ds["final_joint_region"].values) == ["upper", "lower"]
+    np.testing.assert_allclose(ds["range_m"].values, 1e3 * (4.0 + 3.2) + 10.0)
     assert bool(ds["flown"].all())

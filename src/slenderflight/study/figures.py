@@ -205,7 +205,8 @@ def _scalar(value) -> Any:
 
 def _prepare(ds, x: str, y: str) -> _Map:
     """``ds`` reduced to the ``x``-``y`` grid (length-1 dimensions squeezed, numeric axes
-    sorted ascending)."""
+    sorted ascending); ``fixed`` holds the scalar coordinates (the one-value axes of a
+    study) and the squeezed dimensions' values."""
     if x == y:
         raise ValueError(f"x and y must be two different dimensions; got {x!r} twice")
     for name in (x, y):
@@ -223,7 +224,8 @@ def _prepare(ds, x: str, y: str) -> _Map:
             f"the outcome map has the two dimensions {x!r} and {y!r}; select one value of "
             f"{', '.join(wide)} first (ds.isel)"
         )
-    fixed = {d: _scalar(ds[d].values[0]) for d in others}
+    fixed = {name: _scalar(c.values) for name, c in ds.coords.items() if c.ndim == 0}
+    fixed.update({d: _scalar(ds[d].values[0]) for d in others})
     ds = ds.isel({d: 0 for d in others})
     axes = {}
     for name in (x, y):
@@ -567,7 +569,8 @@ def _dispersion(table, path, title, spec=None) -> Path:
     ax.legend(fontsize=8, loc="lower right")
     ax.grid(True, alpha=0.3)
     text = title if title is not None else "impact dispersion"
-    fig.suptitle(plain_text(f"{text} (n = {d['n']}, CEP {d['cep_m']:.4g} m)"))
+    first, newline, below = text.partition("\n")  # the counts on the title's first line
+    fig.suptitle(plain_text(f"{first} (n = {d['n']}, CEP {d['cep_m']:.4g} m){newline}{below}"))
     return _save(fig, path, text, spec)
 
 
@@ -656,19 +659,29 @@ def plot_study(result, out_dir) -> list[Path]:
         else:
             ranges = [range(len(d)) for d in rest]
             for k, picks in enumerate(itertools.product(*ranges)):
-                part = ds.isel({d.name: i for d, i in zip(rest, picks, strict=True)})
+                at_k = {d.name: i for d, i in zip(rest, picks, strict=True)}
+                part = ds.isel(at_k)
                 at = ", ".join(f"{d.name} = {_fmt(_scalar(part[d.name].values))}" for d in rest)
+                part = ds.isel(at_k, drop=True)  # in the title's "at", not again below it
                 path = out_dir / f"outcome_map-{k}.png"
                 text = f"{name}: outcome map at {at}{note}"
                 written.append(_outcome_map(part, x, y, path, text, spec))
+    fixed = _fixed_settings(plan)
     if _histogram_panels(table):
         path = out_dir / "histograms.png"
         flights = len(one_row_per_index(table)[0])
-        written.append(_histograms(table, path, f"{name}: {flights} flights", spec))
+        written.append(_histograms(table, path, f"{name}: {flights} flights{fixed}", spec))
     if (plan.samples > 1 or spec.draws) and _impact_count(table) >= 2:
         path = out_dir / "dispersion.png"
-        written.append(_dispersion(table, path, f"{name}: impact dispersion", spec))
+        written.append(_dispersion(table, path, f"{name}: impact dispersion{fixed}", spec))
     return written
+
+
+def _fixed_settings(plan) -> str:
+    """The one-value axes of ``plan`` (fixed settings) as a title's second line,
+    ``"\nfield = value, ..."``, or ``""``."""
+    shown = [f"{f} = {_fmt(v[0])}" for d in plan.dims if len(d) == 1 for f, v in d.coords.items()]
+    return f"\n{', '.join(shown)}" if shown else ""
 
 
 def _impact_count(table) -> int:

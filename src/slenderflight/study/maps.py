@@ -1,10 +1,11 @@
 """A study's rows as arrays over its grid: the xarray Dataset and the filled outcome map.
 
 :func:`grid_arrays` places the rows of one fidelity on the plan's grid (NaN / None where
-no row is); :func:`to_dataset` makes it an ``xarray.Dataset`` with the grid axes as
-dimensions; :func:`map_dataset` is the outcome map a user plots: for a refined study the
-points not flown are filled from their leaf cell (:func:`slenderflight.study.refine.fill`),
-and with a fidelity ladder the full-fidelity rows replace the screened ones where flown.
+no row is); :func:`to_dataset` makes it an ``xarray.Dataset`` with the grid axes of more
+than one value as dimensions (a one-value axis is a scalar coordinate); :func:`map_dataset`
+is the outcome map a user plots: for a refined study the points not flown are filled from
+their leaf cell (:func:`slenderflight.study.refine.fill`), and with a fidelity ladder the
+full-fidelity rows replace the screened ones where flown.
 """
 
 from __future__ import annotations
@@ -86,16 +87,21 @@ def grid_arrays(plan: Plan, table, fidelity: str) -> tuple[dict[str, np.ndarray]
 
 
 def _dataset(plan: Plan, data: dict[str, np.ndarray], extra: dict[str, np.ndarray]):
+    """The flat arrays over the plan as a Dataset: a dimension per grid dimension of more
+    than one point (and ``sample``); a one-value axis is a fixed setting, a scalar
+    coordinate (each field of a one-point zip group too)."""
     import xarray as xr
 
-    shape = _shape(plan)
-    dims = tuple(d.name for d in plan.dims) + (("sample",) if plan.samples > 1 else ())
+    wide = [d for d in plan.dims if len(d) > 1]
+    shape = tuple(len(d) for d in wide) + ((plan.samples,) if plan.samples > 1 else ())
+    dims = tuple(d.name for d in wide) + (("sample",) if plan.samples > 1 else ())
     coords: dict[str, Any] = {}
     for d in plan.dims:
         for field, values in d.coords.items():
-            coords[field] = (d.name, np.asarray(values))
+            coords[field] = (d.name, np.asarray(values)) if len(d) > 1 else np.asarray(values[0])
     if plan.samples > 1:
         coords["sample"] = ("sample", np.arange(plan.samples))
+    # dropping the one-point dimensions keeps the row-major order of the flat arrays
     variables = {name: (dims, v.reshape(shape)) for name, v in {**data, **extra}.items()}
     ds = xr.Dataset(variables, coords=coords)
     ds.attrs["study"] = plan.spec.name
@@ -104,9 +110,10 @@ def _dataset(plan: Plan, data: dict[str, np.ndarray], extra: dict[str, np.ndarra
 
 def to_dataset(plan: Plan, table, fidelity: str = FULL):
     """The rows of ``fidelity`` as an ``xarray.Dataset`` whose dimensions are the grid's
-    (named by the dotted field, a zip group by its first field) and ``sample`` for Monte
-    Carlo; the zipped fields are coordinates along their dimension; missing flights are
-    NaN / None."""
+    of more than one point (named by the dotted field, a zip group by its first field) and
+    ``sample`` for Monte Carlo; the zipped fields are coordinates along their dimension; a
+    one-value axis (a fixed setting) is a scalar coordinate, not a dimension of length 1;
+    missing flights are NaN / None."""
     data, _ = grid_arrays(plan, table, fidelity)
     return _dataset(plan, data, {})
 

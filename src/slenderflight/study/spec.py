@@ -48,12 +48,13 @@ case's bounds makes that flight's row status ``error``.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -326,12 +327,94 @@ def base_case(spec: StudySpec, root: str | Path | None = None) -> Case:
     path = Path(spec.base_file)
     if root is not None and not path.is_absolute():
         path = Path(root) / path
-    return load_case(path)
+    try:
+        return load_case(path)
+    except CaseError as err:
+        raise CaseError(f"base_file {spec.base_file!r}: {err}") from None
+
+
+def _model_of(annotation) -> type[BaseModel] | None:
+    """The schema block an annotation holds (``Refine | None``, ``list[Axis]``), if any."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _model_of(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _study_keys(table: tuple[str, ...]) -> list[str]:
+    """The keys the study schema allows in the table at ``table`` (keys and list indices
+    from the top level: ``()``, ``("axes", "0")``, ``("refine",)``)."""
+    model: type[BaseModel] | None = StudySpec
+    for part in table:
+        if part.isdigit():
+            continue
+        info = model.model_fields.get(part) if model is not None else None
+        model = None if info is None else _model_of(info.annotation)
+        if model is None:
+            return []
+    return list(model.model_fields)
+
+
+def _suggest_keys(err: ValidationError, lines: list[str]) -> list[str]:
+    """``lines`` (:func:`format_problems` of ``err``) with a "did you mean" on each unknown
+    key that is close to a key the study schema allows there; the "Field required" line of
+    the key it suggests is dropped (the misspelling is the one problem)."""
+    lines = list(lines)
+    unknown = "unknown key (not part of the study schema)"
+    meant = set()
+    for item in err.errors():
+        if item["type"] != "extra_forbidden" or not item["loc"]:
+            continue
+        loc = tuple(str(part) for part in item["loc"])
+        match = difflib.get_close_matches(loc[-1], _study_keys(loc[:-1]), n=1, cutoff=0.6)
+        if not match:
+            continue
+        meant.add(".".join((*loc[:-1], match[0])))
+        here = f"{'.'.join(loc)}: {unknown}"
+        for k, line in enumerate(lines):
+            if here in line:
+                lines[k] = line.replace(here, f"{here[:-1]}; did you mean {match[0]!r}?)", 1)
+                break
+    required = {f" {dotted}: Field required" for dotted in meant}
+    kept = [line for line in lines if not any(line.endswith(r) for r in required)]
+    return kept or lines
+
+
+def _field_hint(case: dict, field: str) -> str | None:
+    """None when no key on the dotted ``field``'s path is unknown in the case dump ``case``
+    (an index, a block that is not set or a bad value is left to :meth:`Case.with_changes`);
+    else ``"; did you mean 'path'?"`` with the closest known key there (difflib), or ``""``."""
+    keys = field.split(".")
+    node: Any = case
+    for depth, key in enumerate(keys):
+        if isinstance(node, list):
+            if not key.isdigit() or int(key) >= len(node):
+                return None
+            node = node[int(key)]
+        elif isinstance(node, dict):
+            if key not in node:
+                match = difflib.get_close_matches(key, list(node), n=1, cutoff=0.6)
+                if not match:
+                    return ""
+                path = ".".join([*keys[:depth], match[0], *keys[depth + 1 :]])
+                return f"; did you mean {path!r}?"
+            node = node[key]
+        else:
+            return None
+    return None
 
 
 def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], str]]:
-    """Every axis value and every draw's field against the base case: (location, problem)."""
+    """Every axis value and every draw's field against the base case: (location, problem).
+
+    A field whose path names no field of the case is one problem (at its first value, with
+    the closest field's path), not one per value."""
     problems = []
+    dump = base.model_dump()
+    unknown = {f for f in spec.fields if _field_hint(dump, f) is not None}
     # a value invalid alone may be valid with the other axes at their first values: fields
     # that depend on each other (a joint law and its parameters) are swept together
     firsts = {axis.field: axis.points[0] for axis in spec.axes}
@@ -348,20 +431,25 @@ def _check_fields(spec: StudySpec, base: Case) -> list[tuple[tuple[str, ...], st
             except CaseError:
                 pass
             detail = "; ".join(line.strip() for line in str(err).splitlines()[1:])
-            problems.append((loc, f"{field} = {value!r} is not a valid change: {detail}"))
+            hint = (_field_hint(dump, field) or "") if field in unknown else ""
+            problems.append((loc, f"{field} = {value!r} is not a valid change: {detail}{hint}"))
             return False
         return True
 
     for i, axis in enumerate(spec.axes):
         if axis.values is not None:
             for j, value in enumerate(axis.values):
-                trial(("axes", str(i), "values", str(j)), axis.field, value)
+                if not trial(("axes", str(i), "values", str(j)), axis.field, value):
+                    if axis.field in unknown:
+                        break
         else:  # a range: its first bad value is the one problem reported
             for value in axis.points:
                 if not trial(("axes", str(i), "range"), axis.field, value):
                     break
     if spec.refine is not None:  # the refined axes also take the values between theirs
         for k, field in enumerate(spec.refine.axes):
+            if field in unknown:
+                continue  # named at its axis
             axis = next(a for a in spec.axes if a.field == field)
             a, b = axis.points[:2]
             trial(("refine", "axes", str(k)), field, float(a + (b - a) / 2))
@@ -427,11 +515,8 @@ def _validate(data, source, root, where) -> Study:
     try:
         spec = StudySpec.model_validate(data)
     except ValidationError as err:
-        raise CaseError(
-            problem_message(
-                f"invalid {kind} {source}", format_problems(err, where=where, schema="study")
-            )
-        ) from None
+        lines = _suggest_keys(err, format_problems(err, where=where, schema="study"))
+        raise CaseError(problem_message(f"invalid {kind} {source}", lines)) from None
     base = base_case(spec, root)
     problems = _check_fields(spec, base)
     if spec.ladder is not None:
