@@ -36,7 +36,8 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 SCHEMA_VERSION = 1
-#: Upper bound of max_time * sample_rate (about 1 GB of samples for 24 states).
+#: Upper bound of max_time * sample_rate (5e6 samples: 0.64 GB of samples for 16 states;
+#: run peaks at 1.9 GB, 2.5 GB with plots).
 MAX_SAMPLES = 5_000_000
 
 # Bounds of the schema. Each is physically generous (far beyond any vehicle this model
@@ -1119,7 +1120,10 @@ def format_problems(
             key, words = _BOUND_WORDS[item["type"]]
             if key in ctx:
                 msg = f"Input should be {words} {_number(ctx[key])}"
-        shown = "" if item["type"] == "case_field" else _shown(item.get("input"))
+        # an unknown key's value is not shown: the file may be any file (a base_file naming
+        # a .env), and the key and its line are what the user needs
+        hidden = item["type"] in ("case_field", "extra_forbidden")
+        shown = "" if hidden else _shown(item.get("input"))
         position = where(loc) if where is not None else ""
         line = f"  {position}{'.'.join(loc) or '(case)'}: {msg}{shown}"
         if line not in lines:

@@ -139,12 +139,13 @@ def read_case_text(path: str | Path) -> str:
     if len(raw) > MAX_CASE_BYTES:
         raise fail(f"more than {MAX_CASE_BYTES} bytes; case files are limited to 1 MiB")
     try:
-        return raw.decode("utf-8")
+        text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
         line = raw.count(b"\n", 0, err.start) + 1
         raise fail(
             f"not UTF-8 text (byte 0x{raw[err.start]:02x} at line {line}, offset {err.start})"
         ) from None
+    return text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as Windows editors write
 
 
 def _file_kind(mode: int) -> str:

@@ -12,12 +12,20 @@ the header line is ``designation diameter[mm] length[mm] delays propellant_mass[
 total_mass[kg] manufacturer``; then one ``time[s] thrust[N]`` pair per line, the last
 thrust normally 0. A curve that does not start at ``t = 0`` gets a point ``(0, 0)``
 first (the format's convention). RockSim ``.rse`` files are not read.
+
+A motor file is read like a case file (:func:`read_rasp`): a regular file only (a FIFO or a
+device is refused before it is opened), at most :data:`MAX_MOTOR_BYTES`, UTF-8 (a
+byte-order mark is dropped) or else ISO-8859-1, with no NUL or control bytes. Its errors
+give the file, the line and what was expected, never the line's text.
 """
 
 from __future__ import annotations
 
+import codecs
 import math
 import os
+import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -52,24 +60,102 @@ class MotorFile:
 
 
 def read_rasp(path: str | Path) -> MotorFile:
-    """Read a RASP ``.eng`` file; :class:`CaseError` names the file, line and problem."""
-    name = os.fspath(path)
-    try:
-        with open(path, "rb") as handle:
-            raw = handle.read(MAX_MOTOR_BYTES + 1)
-    except OSError as err:
-        raise CaseError(f"cannot read motor file {name}: {err.strerror or err}") from None
-    if len(raw) > MAX_MOTOR_BYTES:
-        raise CaseError(f"cannot read motor file {name}: larger than {MAX_MOTOR_BYTES} bytes")
+    """Read a RASP ``.eng`` file; :class:`CaseError` names the file, line and problem.
+
+    The file must be a regular file (a FIFO, a device or a directory is refused before it
+    is opened, so nothing waits on it) of at most :data:`MAX_MOTOR_BYTES`. Its text is
+    UTF-8 (a byte-order mark is dropped) or else ISO-8859-1, as OpenRocket reads RASP
+    files; a NUL or other control byte (a binary file) is refused with its line. No error
+    repeats the file's text: it names the line and what was expected (at most the numbers
+    read from it).
+    """
+    name = _printable(path)
+    raw = _read_regular(path, name)
+    if raw.startswith(codecs.BOM_UTF8):
+        raw = raw[len(codecs.BOM_UTF8) :]
+    elif raw.startswith((codecs.BOM_UTF16_LE, codecs.BOM_UTF16_BE)):
+        raise CaseError(f"motor file {name}: UTF-16 text; save it as UTF-8 or ASCII")
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        text = raw.decode("latin-1")
+        text = raw.decode("latin-1")  # every byte is a character: OpenRocket's RASP charset
     return parse_rasp(text, name)
 
 
+def _printable(path) -> str:
+    """The path as it can be printed in one error line."""
+    try:
+        name = os.fspath(path)
+    except TypeError:
+        return repr(path)
+    if isinstance(name, bytes):
+        name = os.fsdecode(name)
+    return name if name.isprintable() else repr(name)
+
+
+def _file_kind(mode: int) -> str:
+    for test, kind in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
+        if test(mode):
+            return kind
+    return "not a plain file"
+
+
+def _read_regular(path, name: str) -> bytes:
+    """The bytes of ``path``, a regular file of at most :data:`MAX_MOTOR_BYTES`; anything
+    else is refused without reading from it (a FIFO is never opened for a blocking read)."""
+
+    def fail(reason: str) -> CaseError:
+        return CaseError(f"cannot read motor file {name}: {reason}")
+
+    try:
+        info = os.stat(path)
+    except ValueError:  # an embedded NUL
+        raise fail("the path contains a NUL character") from None
+    except OSError as err:
+        raise fail(err.strerror or str(err)) from None
+    except TypeError:
+        raise fail("the path is not a string") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise fail(f"not a regular file ({_file_kind(info.st_mode)})")
+    if info.st_size > MAX_MOTOR_BYTES:
+        raise fail(f"{info.st_size} bytes; motor files are limited to {MAX_MOTOR_BYTES} bytes")
+    try:
+        # O_NONBLOCK: should the path have become a FIFO since the stat, open() returns at
+        # once instead of waiting for a writer, and the fstat below refuses it
+        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+        fd = os.open(path, flags)
+    except OSError as err:
+        raise fail(err.strerror or str(err)) from None
+    with os.fdopen(fd, "rb") as handle:
+        mode = os.fstat(handle.fileno()).st_mode
+        if not stat.S_ISREG(mode):
+            raise fail(f"not a regular file ({_file_kind(mode)})")
+        try:
+            raw = handle.read(MAX_MOTOR_BYTES + 1)
+        except OSError as err:
+            raise fail(err.strerror or str(err)) from None
+    if len(raw) > MAX_MOTOR_BYTES:
+        raise fail(f"more than {MAX_MOTOR_BYTES} bytes; motor files are limited to that")
+    return raw
+
+
+#: A line break of any convention (the line numbers of the errors count these)
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+#: Control characters no text file holds (tab and the other whitespace are allowed)
+_CONTROL = re.compile(r"[\x00-\x08\x0e-\x1f\x7f]")
+#: The header's fields, by position (from 1)
+_HEADER_FIELDS = "designation diameter[mm] length[mm] delays propellant_mass[kg] total_mass[kg]"
+
+
 def parse_rasp(text: str, source: str = "<string>") -> MotorFile:
-    """Parse the text of a RASP file (see the module docstring)."""
+    """Parse the text of a RASP file (see the module docstring). Errors name ``source``,
+    the line and what was expected, never the line's text."""
 
     def fail(line: int | None, why: str) -> CaseError:
         where = f"{source}:{line}" if line is not None else source
@@ -77,7 +163,12 @@ def parse_rasp(text: str, source: str = "<string>") -> MotorFile:
 
     header = None
     points: list[tuple[float, float]] = []
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(_LINE_BREAK.split(text.removeprefix("\ufeff")), start=1):
+        control = _CONTROL.search(line)
+        if control:
+            byte = ord(control.group())
+            what = "a NUL byte" if byte == 0 else f"a control character (0x{byte:02x})"
+            raise fail(number, f"{what}: not a text file (a RASP .eng file is plain text)")
         body = line.split(";", 1)[0].strip()
         if not body:
             continue
@@ -86,17 +177,31 @@ def parse_rasp(text: str, source: str = "<string>") -> MotorFile:
             if len(words) < 7:
                 raise fail(
                     number,
-                    "the header must read 'designation diameter[mm] length[mm] delays "
-                    f"propellant_mass[kg] total_mass[kg] manufacturer' (got {body!r})",
+                    f"the header must read '{_HEADER_FIELDS} manufacturer' "
+                    f"(found {_fields(len(words))})",
                 )
-            try:
-                sizes = [float(w) for w in (words[1], words[2], words[4], words[5])]
-            except ValueError:
-                raise fail(
-                    number, f"the header's sizes and masses are not numbers: {body!r}"
-                ) from None
-            if not all(math.isfinite(v) and v > 0.0 for v in sizes):
-                raise fail(number, f"the header's sizes and masses must be positive: {body!r}")
+            sizes = []
+            for k, label in (
+                (1, "diameter"),
+                (2, "length"),
+                (4, "propellant mass"),
+                (5, "total mass"),
+            ):
+                try:
+                    value = float(words[k])
+                except ValueError:
+                    raise fail(
+                        number,
+                        f"the header's sizes and masses are not numbers: field {k + 1} "
+                        f"({label}) of '{_HEADER_FIELDS} manufacturer'",
+                    ) from None
+                if not (math.isfinite(value) and value > 0.0):
+                    raise fail(
+                        number,
+                        f"the header's sizes and masses must be positive: field {k + 1} "
+                        f"({label}) is not",
+                    )
+                sizes.append(value)
             if sizes[2] > sizes[3]:
                 raise fail(
                     number,
@@ -107,13 +212,13 @@ def parse_rasp(text: str, source: str = "<string>") -> MotorFile:
         if len(words) != 2:
             if len(words) >= 7:
                 raise fail(number, "a second motor: give a file with one motor")
-            raise fail(number, f"expected 'time thrust' (got {body!r})")
+            raise fail(number, f"expected 'time thrust' (found {_fields(len(words))})")
         try:
             t, f = float(words[0]), float(words[1])
         except ValueError:
-            raise fail(number, f"time and thrust must be numbers (got {body!r})") from None
+            raise fail(number, "time and thrust must be numbers") from None
         if not (math.isfinite(t) and math.isfinite(f)) or t < 0.0 or f < 0.0:
-            raise fail(number, f"time and thrust must be finite and >= 0 (got {body!r})")
+            raise fail(number, "time and thrust must be finite and >= 0")
         if points and t <= points[-1][0]:
             raise fail(number, f"time must increase (got {t:g} s after {points[-1][0]:g} s)")
         points.append((t, f))
@@ -135,6 +240,10 @@ def parse_rasp(text: str, source: str = "<string>") -> MotorFile:
         time=tuple(t for t, _ in points),
         force=tuple(f for _, f in points),
     )
+
+
+def _fields(n: int) -> str:
+    return f"{n} field{'s' if n != 1 else ''}"
 
 
 def running_impulse(time: np.ndarray, force: np.ndarray) -> np.ndarray:

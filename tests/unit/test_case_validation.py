@@ -363,8 +363,8 @@ def test_errors_give_file_and_line(tmp_path):
         "Input should be a number or a table {x = [...], value = [...]}",
         f"  {path}:{line_of('stiffness')}: joint.stiffness: "
         "Input should be greater than or equal to 1e-06 (got -1.0)",
-        f"  {path}:{line_of('forse')}: thrust.forse: unknown key (not part of the case schema) "
-        "(got 3)",
+        # an unknown key's value is not echoed (the file may be any file)
+        f"  {path}:{line_of('forse')}: thrust.forse: unknown key (not part of the case schema)",
     ]
 
 
