@@ -13,22 +13,31 @@ process ends; a second process is refused at once):
 
 1. every file goes into a fresh hidden temporary directory inside the output directory
    (``.slenderflight-tmp-*``: same filesystem, so the renames below are atomic) and is
-   fsynced there; a crash here leaves the previous set untouched and complete (the
-   temporary directory is removed by the next writer);
+   fsynced there; a crash or a failure here (disk full, Ctrl-C) leaves the previous set
+   untouched and complete (the temporary directory is removed at once, or by the next
+   writer after a kill);
 2. ``manifest.json`` is replaced (write + fsync + rename) with the set marked
-   ``"state": "writing"``: from now on no reader takes the previous set as complete;
-3. the previous set's files that are not part of the new set are removed (only names the
-   manifest lists, only regular files: a symlink or a user's file is never touched nor
-   followed) and the new files are renamed in (a symlink at one of their names is replaced,
-   its target left alone);
+   ``"state": "writing"`` and, under ``"replacing"``, every name the swap touches with the
+   size and SHA-256 of each file that may be found there (the previous set's, the new
+   set's): from now on no reader takes the previous set as complete;
+3. the previous set's files that are not part of the new set are removed and the new
+   files are renamed in (a symlink at one of their names is replaced, its target left
+   alone). **A previous file is removed only if it is still the file the manifest
+   records**: a regular file (never a symlink, never followed) of the recorded size and
+   SHA-256. A listed file that does not match (changed since, or never ours: a planted or
+   copied manifest) is kept, with one :class:`OutputWarning` naming it. Without a
+   manifest (a directory from before manifests) the command's own output names
+   (:data:`KNOWN_FILES`) are its previous set;
 4. ``manifest.json`` is replaced with the set marked ``"complete"``, with every file's size
    and SHA-256. This rename is the commit point.
 
-A write that fails (disk full, read-only filesystem, I/O error, Ctrl-C while writing)
-removes the previous set's files and leaves the set marked ``"state": "failed"`` with the
-reason, so a reader never finds a mixture of two runs. A reader checks
-:func:`read_set` (or the manifest by hand): the set is a result only when its state is
-``complete`` and its files have the listed sizes and digests.
+A write that fails before step 3 touches a file (disk full or Ctrl-C while staging or
+while the manifest is replaced) leaves the directory as it was: :meth:`OutputSet.fail`
+removes the staging directory and puts the previous manifest back. A write that fails
+inside the swap removes what it can verify as either set's files and leaves the set marked
+``"state": "failed"`` with the reason, so a reader never finds a mixture of two runs. A
+reader checks :func:`read_set` (or the manifest by hand): the set is a result only when
+its state is ``complete`` and its files have the listed sizes and digests.
 """
 
 from __future__ import annotations
@@ -38,11 +47,13 @@ import datetime as _dt
 import errno
 import fcntl
 import hashlib
+import io
 import json
 import os
 import shutil
 import stat
 import tempfile
+import warnings
 from pathlib import Path
 
 MANIFEST = "manifest.json"
@@ -80,6 +91,10 @@ class OutputError(Exception):
 
 class WriteError(Exception):
     """Writing the outputs failed after the work was done (exit status 4)."""
+
+
+class OutputWarning(UserWarning):
+    """A file the manifest lists that is not the file it records: kept, not removed."""
 
 
 def package_version() -> str:
@@ -130,12 +145,13 @@ def _write_new_file(path: Path, data: bytes) -> None:
         os.close(fd)
 
 
-def _digest(path: Path) -> dict:
+def _digest(path: Path, *, sync: bool = True) -> dict:
     """Size and SHA-256 of a regular file, fsynced (it was written by another library)."""
     h = hashlib.sha256()
     fd = os.open(path, os.O_RDONLY | os.O_NOFOLLOW)
     try:
-        os.fsync(fd)
+        if sync:
+            os.fsync(fd)
         size = 0
         while chunk := os.read(fd, 1 << 20):
             h.update(chunk)
@@ -143,6 +159,39 @@ def _digest(path: Path) -> dict:
     finally:
         os.close(fd)
     return {"size": size, "sha256": h.hexdigest()}
+
+
+def _record(meta: object) -> dict | None:
+    """A manifest's record of one file, ``{"size": int, "sha256": hex}``; None if malformed."""
+    if not isinstance(meta, dict):
+        return None
+    size, sha = meta.get("size"), meta.get("sha256")
+    if isinstance(size, bool) or not isinstance(size, int) or size < 0:
+        return None
+    if not isinstance(sha, str) or len(sha) != 64:
+        return None
+    return {"size": size, "sha256": sha}
+
+
+def _records(value: object) -> list[dict]:
+    """The valid records in a record or a list of records."""
+    items = value if isinstance(value, list) else [value]
+    return [r for r in map(_record, items) if r is not None]
+
+
+def _matches(path: Path, records: list[dict]) -> bool:
+    """True when ``path`` is a regular file (not through a symlink) of one of the recorded
+    sizes and SHA-256s: the file a set wrote there, unchanged."""
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    if not stat.S_ISREG(st.st_mode) or st.st_size not in {r["size"] for r in records}:
+        return False
+    try:
+        return _digest(path, sync=False) in records
+    except OSError:
+        return False
 
 
 def _is_regular(path: Path) -> bool:
@@ -220,6 +269,144 @@ def check_file_target(path: str | Path) -> Path:
     return path
 
 
+class _Sink(io.RawIOBase):
+    """The file HDF5 writes a NetCDF file through (h5py's file-object driver), which never
+    fails HDF5: the first OSError of a write is kept (``error``) and the writes after it
+    are skipped, as they are once ``stop()`` says so (a SIGINT). HDF5 that sees a write
+    fail on a full disk can be left broken (a RuntimeError at close, or a crash of the
+    whole process), so it never sees one; :func:`write_netcdf` raises the error after."""
+
+    def __init__(self, fd: int, stop) -> None:
+        super().__init__()
+        self.fd, self.stop = fd, stop
+        self.pos = 0
+        self.size = os.fstat(fd).st_size
+        self.error: OSError | None = None
+
+    def readable(self) -> bool:
+        return True
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, pos: int, whence: int = os.SEEK_SET) -> int:
+        base = {os.SEEK_SET: 0, os.SEEK_CUR: self.pos, os.SEEK_END: self.size}[whence]
+        self.pos = base + pos
+        return self.pos
+
+    def tell(self) -> int:
+        return self.pos
+
+    def readinto(self, buffer) -> int:
+        view = memoryview(buffer).cast("B")
+        data = os.pread(self.fd, len(view), self.pos)
+        view[: len(data)] = data
+        view[len(data) :] = bytes(len(view) - len(data))  # past the end: zeros
+        self.pos += len(view)
+        return len(view)
+
+    def write(self, buffer) -> int:
+        view = memoryview(buffer).cast("B")
+        if self.error is None and self.stop():
+            self.error = InterruptedError(errno.EINTR, "interrupted")
+        if self.error is None:
+            try:
+                done = 0
+                while done < len(view):
+                    done += os.pwrite(self.fd, view[done:], self.pos + done)
+            except OSError as err:
+                self.error = err
+        self.pos += len(view)
+        self.size = max(self.size, self.pos)
+        return len(view)
+
+    def truncate(self, size: int | None = None) -> int:
+        size = self.pos if size is None else size
+        if self.error is None:
+            try:
+                os.ftruncate(self.fd, size)
+            except OSError as err:
+                self.error = err
+        self.size = size
+        return size
+
+    def flush(self) -> None:
+        pass
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Within the block a SIGINT sets a flag (read by calling the yielded function) instead
+    of raising inside HDF5's callbacks; KeyboardInterrupt is raised at the end. Only in the
+    main thread and over Python's default handler; otherwise SIGINT is left alone."""
+    import signal
+    import threading
+
+    flag: list[int] = []
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.getsignal(signal.SIGINT)
+        if previous is signal.default_int_handler:
+            signal.signal(signal.SIGINT, lambda signum, frame: flag.append(signum))
+        else:
+            previous = None
+    try:
+        yield lambda: bool(flag)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGINT, previous)
+    if flag:
+        raise KeyboardInterrupt
+
+
+def write_netcdf(dataset, target) -> None:
+    """Write an xarray Dataset as NetCDF-4 (engine h5netcdf) to ``target``: a path (a new
+    file; none there is replaced and no symlink followed) or a binary file object.
+
+    HDF5 writes through h5py's file-object driver, as ``dataset.to_netcdf(engine=
+    "h5netcdf")`` does in memory, so the bytes are those; into a path they go to the file as
+    HDF5 produces them, never held in memory whole. Every allowed xarray writes this way
+    (before 2025.09 ``to_netcdf`` cannot write h5netcdf to memory or a file object). A
+    write that fails raises its OSError (errno kept) once HDF5 is done, and the file is
+    removed; a SIGINT meanwhile stops the writing and raises KeyboardInterrupt.
+    """
+    import h5netcdf
+    from xarray.backends import H5NetCDFStore
+
+    def dump(fileobj) -> None:
+        store = H5NetCDFStore(h5netcdf.File(fileobj, mode="w"), mode="w")
+        try:
+            dataset.dump_to_store(store)
+        finally:
+            store.close()
+
+    if not isinstance(target, (str, os.PathLike)):
+        dump(target)
+        return
+    path = Path(target)
+    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666)
+    done = False
+    try:
+        with _sigint_deferred() as interrupted:
+            sink = _Sink(fd, interrupted)
+            try:
+                dump(sink)
+            except Exception:
+                if sink.error is None:
+                    raise  # not a write that failed: the library's own error
+        if sink.error is not None:
+            raise sink.error
+        done = True
+    finally:
+        os.close(fd)
+        if not done:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+
+
 def write_file_atomic(path: str | Path, data: bytes | str) -> Path:
     """Write one file: a temporary file beside it, fsync, rename over ``path``.
 
@@ -269,8 +456,10 @@ class OutputSet:
 
     Opening it checks the directory and takes its lock (:class:`OutputError`, before any
     work); files are then written into :attr:`staging` with :meth:`write_bytes` (or by a
-    library, then registered with :meth:`add`); :meth:`commit` swaps them in,
-    :meth:`fail` marks the set failed, :meth:`discard` leaves the previous set as it was.
+    library, then registered with :meth:`add`, or :meth:`write_netcdf`); :meth:`commit`
+    swaps them in; :meth:`fail` cleans up after a failure (the previous set stays as it was
+    unless the swap had begun: then the set is marked failed); :meth:`discard` leaves the
+    previous set as it was.
     """
 
     def __init__(self, directory: str | Path, command: str) -> None:
@@ -279,6 +468,11 @@ class OutputSet:
         self.names: list[str] = []
         self.staging: Path | None = None
         self._lock_fd: int | None = None
+        self._owned: dict[str, list[dict]] = {}  # what the swap may remove (commit)
+        self._manifest_before: bytes | None = None  # manifest.json before the swap
+        self._manifest_changed = False  # commit replaced manifest.json
+        self._touched = False  # commit began removing or replacing files
+        self._committed = False  # commit passed its commit point
         self._open()
 
     # ------------------------------------------------------------------ pre-flight
@@ -359,31 +553,119 @@ class OutputSet:
             ) from None
         return path
 
-    # ------------------------------------------------------------------ swap
-    def _previous_names(self, manifest: dict) -> list[str]:
-        entry = manifest.get("sets", {}).get(self.command)
-        if isinstance(entry, dict):  # a set being replaced also lists the names it touches
-            files, replacing = entry.get("files", {}), entry.get("replacing", [])
-            names = list(files) if isinstance(files, dict) else []
-            names += [n for n in replacing if n not in names] if isinstance(replacing, list) else []
-        elif manifest:
-            names = []
-        else:  # no manifest: a directory from before manifests, or a fresh one
-            names = list(KNOWN_FILES.get(self.command, ()))
-        return [n for n in names if _plain_name(n)]
+    def write_netcdf(self, name: str, dataset) -> Path:
+        """Write an xarray Dataset as ``name`` (NetCDF-4, h5netcdf) into the staging
+        directory, straight to the file (:func:`write_netcdf`: never whole in memory)."""
+        path = self.path(name)
+        try:
+            write_netcdf(dataset, path)
+        except OSError as err:
+            raise WriteError(
+                f"cannot write {self.directory / name}: {describe_os_error(err)}"
+            ) from None
+        return path
 
-    def _write_manifest(self, manifest: dict) -> None:
+    # ------------------------------------------------------------------ swap
+    def _previous_files(self, manifest: dict) -> dict[str, list[dict]]:
+        """What this command's previous set may have left, by name: the records (size and
+        SHA-256) a file there must match to be removed as the set's own.
+
+        A complete set's ``files``, and a set being replaced or failed its ``replacing``.
+        Without a manifest (a directory from before manifests, or a fresh one) the
+        command's own output names (:data:`KNOWN_FILES`) found as regular files are the
+        previous set, recorded as they are now.
+        """
+        owned: dict[str, list[dict]] = {}
+
+        def own(name: object, records: list[dict]) -> None:
+            if _plain_name(name):
+                have = owned.setdefault(name, [])
+                have += [r for r in records if r not in have]
+
+        entry = manifest.get("sets", {}).get(self.command)
+        if isinstance(entry, dict):
+            files, replacing = entry.get("files", {}), entry.get("replacing", {})
+            if isinstance(files, dict):
+                for name, meta in files.items():
+                    own(name, _records(meta))
+            if isinstance(replacing, dict):
+                for name, records in replacing.items():
+                    own(name, _records(records))
+            elif isinstance(replacing, list):  # an older version's: names, no records
+                known = KNOWN_FILES.get(self.command, ())
+                for name in replacing:
+                    own(name, self._as_found(name) if name in known else [])
+        elif not manifest:
+            for name in KNOWN_FILES.get(self.command, ()):
+                if found := self._as_found(name):  # a symlink there is not the set's
+                    own(name, found)
+        return owned
+
+    def _as_found(self, name: str) -> list[dict]:
+        """The record of the regular file at ``name`` as it is now ([] if there is none)."""
+        path = self.directory / name
+        if not _is_regular(path):
+            return []
+        try:
+            return [_digest(path, sync=False)]
+        except OSError:
+            return []
+
+    def _remove_owned(self, owned: dict[str, list[dict]], names) -> list[str]:
+        """Remove each of ``names`` that is still the file ``owned`` records for it;
+        return the names of the files kept because they are not (symlinks included)."""
+        kept = []
+        for name in names:
+            path = self.directory / name
+            if not os.path.lexists(path):
+                continue
+            if _matches(path, owned.get(name, [])):
+                os.unlink(path)
+            else:
+                kept.append(name)
+        return kept
+
+    def _warn_kept(self, kept: list[str]) -> None:
+        if not kept:
+            return
+        one = len(kept) == 1
+        warnings.warn(
+            f"kept {', '.join(kept)} in {self.directory}: {MANIFEST} lists "
+            f"{'it' if one else 'them'} in the {self.command} set, but "
+            f"{'it is not the file' if one else 'they are not the files'} recorded there "
+            "(changed since, or not written by slenderflight)",
+            OutputWarning,
+            stacklevel=3,
+        )
+
+    def _write_manifest(self, manifest: dict | bytes) -> None:
+        """Replace ``manifest.json`` (write + fsync + rename) with ``manifest``."""
+        if isinstance(manifest, dict):
+            manifest = (json.dumps(manifest, indent=2) + "\n").encode()
         tmp = self.directory / f"{TMP_PREFIX}{os.getpid()}-{MANIFEST}"
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         try:
-            _write_new_file(tmp, (json.dumps(manifest, indent=2) + "\n").encode())
+            _write_new_file(tmp, manifest)
             os.replace(tmp, self.directory / MANIFEST)
         except BaseException:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
             raise
         _fsync_dir(self.directory)
+
+    def _read_manifest_bytes(self) -> bytes | None:
+        """``manifest.json`` as it is (None when absent, not a regular file, or larger than
+        a manifest can be: :func:`read_manifest` does not take it either)."""
+        try:
+            fd = os.open(self.directory / MANIFEST, os.O_RDONLY | os.O_NOFOLLOW)
+        except OSError:
+            return None
+        with os.fdopen(fd, "rb") as fh:
+            if not stat.S_ISREG(os.fstat(fh.fileno()).st_mode):
+                return None
+            data = fh.read((16 << 20) + 1)
+        return data if len(data) <= 16 << 20 else None
 
     def _manifest_with(self, entry: dict) -> dict:
         sets = read_manifest(self.directory).get("sets", {})
@@ -393,37 +675,76 @@ class OutputSet:
     def commit(self, **meta) -> list[Path]:
         """Swap the staged files in and write the manifest last; return the final paths.
 
-        ``meta`` (status, case_toml, ...) goes into the set's manifest entry.
+        ``meta`` (status, case_toml, ...) goes into the set's manifest entry. A previous
+        file the manifest lists but that is not the file it records is kept, with one
+        :class:`OutputWarning`.
         """
         d = self.directory
         try:
             files = {name: _digest(self.staging / name) for name in self.names}
             _fsync_dir(self.staging)
-            previous = self._previous_names(read_manifest(d))
+            self._manifest_before = self._read_manifest_bytes()
+            owned = self._previous_files(read_manifest(d))
+            for name, record in files.items():  # after a kill inside the swap: either file
+                owned[name] = [*owned.get(name, []), record]
+            self._owned = owned
             base = {"slenderflight_version": package_version(), **meta}
-            touched = previous + [n for n in files if n not in previous]
-            self._write_manifest(
-                self._manifest_with(
-                    {**base, "state": "writing", "started": _now(), "replacing": touched}
-                )
-            )
-            for name in previous:
-                if name not in files and _is_regular(d / name):
-                    os.unlink(d / name)
+            writing = {**base, "state": "writing", "started": _now(), "replacing": owned}
+            self._manifest_changed = True  # from here on the manifest may say 'writing'
+            self._write_manifest(self._manifest_with(writing))
+            self._touched = True  # from here on files of the previous set may be gone
+            kept = self._remove_owned(owned, [n for n in owned if n not in files])
             for name in files:
                 os.replace(self.staging / name, d / name)
             _fsync_dir(d)
             entry = {**base, "state": "complete", "written": _now(), "files": files}
             self._write_manifest(self._manifest_with(entry))
+            self._committed = True
         except OSError as err:
             raise WriteError(f"cannot write the results to {d}: {describe_os_error(err)}") from None
         self._cleanup_staging()
+        self._warn_kept(kept)
         return [d / name for name in files]
 
-    def fail(self, reason: str, **meta) -> None:
-        """Mark the set failed and remove the previous set's files (best effort)."""
-        d = self.directory
+    def fail(self, reason: str, **meta) -> bool:
+        """The set could not be written: clean up, and return True when the directory is
+        left as it was (the failure came before the swap touched any file).
+
+        Before the swap (staging, or while the manifest was being replaced) the staging
+        directory is removed and the previous manifest put back: the previous set stays
+        complete. Inside the swap the previous set's files and the new ones are removed
+        (only files that match their records: see :meth:`commit`) and the set is marked
+        ``"state": "failed"`` with ``reason``, so that no reader mixes two runs.
+        """
         self._cleanup_staging()
+        if self._committed:
+            return True
+        if not self._touched:
+            if not self._manifest_changed:
+                return True
+            try:  # the 'writing' manifest may or may not have been renamed in
+                before = self._manifest_before
+                if self._read_manifest_bytes() != before:
+                    if before is None:
+                        os.unlink(self.directory / MANIFEST)
+                        _fsync_dir(self.directory)
+                    else:
+                        self._write_manifest(before)
+            except OSError:  # the manifest says 'writing': the set is failed, below
+                pass
+            else:
+                return True
+        self._fail_swap(reason, **meta)
+        return False
+
+    def _fail_swap(self, reason: str, **meta) -> None:
+        """Remove both sets' files (those that match their records) and mark it failed."""
+        d = self.directory
+        owned = self._owned
+        with contextlib.suppress(OSError):
+            for name, records in self._previous_files(read_manifest(d)).items():
+                owned.setdefault(name, [])
+                owned[name] += [r for r in records if r not in owned[name]]
         entry = {
             "slenderflight_version": package_version(),
             **meta,
@@ -431,23 +752,20 @@ class OutputSet:
             "error": reason,
             "failed": _now(),
             "files": {},
+            "replacing": owned,
         }
-        previous: list[str] = []
-        with contextlib.suppress(OSError):
-            previous = self._previous_names(read_manifest(d))
-        entry["replacing"] = previous + [n for n in self.names if n not in previous]
         try:
             self._write_manifest(self._manifest_with(entry))
         except OSError:  # no room even for the manifest: claim nothing, then free space
             with contextlib.suppress(OSError):
                 os.unlink(d / MANIFEST)
-        for name in previous + list(self.names):
-            if _is_regular(d / name):
-                with contextlib.suppress(OSError):
-                    os.unlink(d / name)
+        kept = []
+        with contextlib.suppress(OSError):
+            kept = self._remove_owned(owned, list(owned))
         if not (d / MANIFEST).exists():
             with contextlib.suppress(OSError):
                 self._write_manifest(self._manifest_with(entry))
+        self._warn_kept(kept)
 
     def discard(self) -> None:
         """Nothing of this run is kept: the previous set stays as it was."""

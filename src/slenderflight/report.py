@@ -28,6 +28,7 @@ from tabulate import tabulate
 
 from slenderflight import __version__
 from slenderflight import paper_results as paper
+from slenderflight.output import write_netcdf
 from slenderflight.paper_case import LIFT_SCALE, paper_case
 from slenderflight.reproduce import (
     PAPER_FREEPLAY_DEG,
@@ -268,7 +269,7 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
         frame.to_csv(data / f"{name}.csv", index=False)
     sweep = rep.stability.sweep.to_xarray()
     sweep.attrs["critical_speeds"] = str([(c.kind, c.speed) for c in rep.stability.critical])
-    sweep.to_netcdf(data / "stability_sweep.nc", engine="h5netcdf")
+    write_netcdf(sweep, data / "stability_sweep.nc")
     for key, rec in rep.records.items():
         if rec.history is None:
             continue
@@ -278,7 +279,7 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
             coords={"time": ("time", rec.history["t"], {"units": "s"})},
             attrs={k: v for k, v in rec.summary.items() if isinstance(v, int | float | str)},
         )
-        ds.to_netcdf(data / f"{name}.nc", engine="h5netcdf")
+        write_netcdf(ds, data / f"{name}.nc")
 
     # ------------------------------------------------------------------ figures
     figures = {}

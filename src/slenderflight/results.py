@@ -14,6 +14,7 @@ variable.
 from __future__ import annotations
 
 import enum
+import io
 import json
 import math
 from dataclasses import dataclass, field
@@ -29,7 +30,7 @@ from slenderflight.io import case_to_toml
 from slenderflight.joints import contact_moment, joint_moment, region_name
 from slenderflight.joints.law import FRICTION, has_slider, modes_of, slip_moment, spring_of
 from slenderflight.joints.stick import stuck_moment
-from slenderflight.output import OutputSet, package_version
+from slenderflight.output import OutputSet, package_version, write_netcdf
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
     import xarray as xr
@@ -207,8 +208,15 @@ class Trajectory:
         The maxima are taken over the stored samples (the output grid, every event and the
         end state): their values and times are to the sample spacing
         (``1 / solver.sample_rate``), exact where the maximum falls on an event.
+
+        Computed once (a pass over every derived history) and kept: later calls return a
+        copy.
         """
-        return self._summary(self.derived())
+        summary = self.__dict__.get("_summary_cache")
+        if summary is None:
+            summary = self._summary(self.derived())
+            object.__setattr__(self, "_summary_cache", summary)
+        return dict(summary)
 
     def _summary(self, d: dict[str, np.ndarray]) -> dict:
         """:meth:`summary` from the histories of :meth:`derived`."""
@@ -306,6 +314,7 @@ class Trajectory:
                 {"units": "rad", "long_name": "hysteretic element's slider position"},
             )
         summary = self._summary(derived)
+        object.__setattr__(self, "_summary_cache", summary)  # summary() needs no new pass
         attrs = {
             k: (v if not isinstance(v, bool) else int(v))
             for k, v in summary.items()
@@ -326,12 +335,15 @@ class Trajectory:
         }
 
     def netcdf_bytes(self) -> bytes:
-        """``trajectory.nc`` in memory (written to disk by the caller, never by HDF5)."""
-        return bytes(self.to_xarray().to_netcdf(engine="h5netcdf"))
+        """``trajectory.nc`` in memory: the bytes of the file :meth:`stage` writes (that one
+        goes to the disk as HDF5 produces it, without the whole file in memory)."""
+        buffer = io.BytesIO()
+        write_netcdf(self.to_xarray(), buffer)
+        return buffer.getvalue()
 
     def stage(self, outputs: OutputSet) -> dict[str, Path]:
         """Write ``trajectory.nc`` and ``summary.json`` into an :class:`OutputSet`."""
-        nc = outputs.write_bytes("trajectory.nc", self.netcdf_bytes())
+        nc = outputs.write_netcdf("trajectory.nc", self.to_xarray())
         js = outputs.write_bytes("summary.json", json.dumps(self.summary_file(), indent=2) + "\n")
         return {"netcdf": nc, "summary": js}
 

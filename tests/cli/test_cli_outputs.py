@@ -195,12 +195,13 @@ def test_interrupted_flight_is_written_and_marked(tmp_path, case, capsys, monkey
     assert json.loads((out / "summary.json").read_text())["status"] == "interrupted"
 
 
-def test_write_failure_is_exit_4_and_marks_the_set_failed(tmp_path, case, capsys, monkeypatch):
-    """Disk full while writing: one line, exit 4, the previous set removed, manifest says
-    failed (no mixture of two runs)."""
+def test_write_failure_is_exit_4_and_keeps_the_previous_set(tmp_path, case, capsys, monkeypatch):
+    """Disk full while staging the new set: one line, exit 4, and the previous set as it
+    was, complete and verified (no file of it was touched: nothing to mix)."""
     out = tmp_path / "out"
     assert main(["run", case, "-o", str(out)]) == 0
     capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
     real = output._write_new_file
 
     def full(path, data):
@@ -212,9 +213,10 @@ def test_write_failure_is_exit_4_and_marks_the_set_failed(tmp_path, case, capsys
     assert main(["run", case, "-o", str(out)]) == 4
     lines = _err_lines(capsys)
     assert len(lines) == 1 and "no space left on the device" in lines[0]
-    assert lines[0].startswith("error: ") and "marked failed" in lines[0]
-    assert read_manifest(out)["sets"]["run"]["state"] == "failed"
-    assert {p.name for p in out.iterdir()} == {output.LOCK, output.MANIFEST}
+    assert lines[0].startswith("error: ")
+    assert "marked failed" not in lines[0] and "kept as it was" in lines[0]
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert read_set(out)["files"].keys() == RUN_FILES | PLOTS
 
 
 def test_second_writer_is_refused_before_the_flight(tmp_path, case, capsys, monkeypatch):
@@ -268,7 +270,7 @@ def test_output_problems_found_before_the_flight(tmp_path, case, capsys, monkeyp
 
 def test_example_output_checks(tmp_path, capsys, monkeypatch):
     """`example -o`: missing parent or read-only target, one line, exit 2; a symlink at the
-    target is replaced, not written through."""
+    target is refused without --force, and with it replaced, not written through."""
     assert main(["example", "-o", str(tmp_path / "missing" / "case.toml")]) == 2
     assert _err_lines(capsys) == [
         f"error: cannot write {tmp_path / 'missing' / 'case.toml'}: directory "
@@ -277,7 +279,9 @@ def test_example_output_checks(tmp_path, capsys, monkeypatch):
     target = tmp_path / "elsewhere.toml"
     target.write_text("keep")
     (tmp_path / "case.toml").symlink_to(target)
-    assert main(["example", "-o", str(tmp_path / "case.toml")]) == 0
+    assert main(["example", "-o", str(tmp_path / "case.toml")]) == 2  # exists: --force
+    assert "--force" in capsys.readouterr().err
+    assert main(["example", "-o", str(tmp_path / "case.toml"), "--force"]) == 0
     assert target.read_text() == "keep"
     text = (tmp_path / "case.toml").read_text()
     assert text.startswith("# written by slenderflight ") and "[joint]" in text
@@ -339,7 +343,7 @@ _KILLED_RUN = textwrap.dedent(
 
     def write(path, data):
         real(path, data)
-        if path.name == "trajectory.nc":  # inside the set's write, after the NetCDF
+        if path.name == "summary.json":  # inside the set's write, after the NetCDF
             os.kill(os.getpid(), signal.SIGKILL)
 
     output._write_new_file = write
@@ -374,8 +378,8 @@ def test_sigkill_during_a_real_run_keeps_the_previous_result(tmp_path, case):
 
 
 def test_real_disk_full(tmp_path, case, capsys):
-    """`run` onto a 120 kB tmpfs (root only): one line, exit 4, no crash, the set marked
-    failed; a run without plots then fits."""
+    """`run` onto a 120 kB tmpfs (root only): one line, exit 4, no crash, nothing left but
+    the lock (there was no previous set); a run without plots then fits."""
     mnt = tmp_path / "mnt"
     mnt.mkdir()
     proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=120k", "tmpfs", str(mnt)])
@@ -386,8 +390,8 @@ def test_real_disk_full(tmp_path, case, capsys):
         assert main(["run", case, "-o", str(out)]) == 4
         lines = _err_lines(capsys)
         assert len(lines) == 1 and "no space left on the device" in lines[0], lines
-        assert read_manifest(out)["sets"]["run"]["state"] == "failed"
-        assert {p.name for p in out.iterdir()} == {output.LOCK, output.MANIFEST}
+        assert read_manifest(out) == {}
+        assert {p.name for p in out.iterdir()} == {output.LOCK}
         assert main(["run", case, "-o", str(out), "--no-plots"]) == 0
         assert set(read_set(out)["files"]) == RUN_FILES
     finally:

@@ -104,7 +104,8 @@ def test_symlinks_are_never_followed(tmp_path):
     (d / "trajectory.png").unlink()
     (d / "trajectory.png").symlink_to(outside / "picture")
     (outside / "picture").write_bytes(b"user picture")
-    _write(d, NEW)
+    with pytest.warns(output.OutputWarning, match=r"kept trajectory\.png in .*: manifest"):
+        _write(d, NEW)
     assert victim.read_bytes() == b"precious"
     assert not (d / "trajectory.nc").is_symlink()
     assert (d / "trajectory.nc").read_bytes() == NEW["trajectory.nc"]
@@ -173,12 +174,14 @@ def test_read_only_directory(tmp_path, monkeypatch):
         OutputSet(tmp_path, "run")
 
 
-def test_disk_full_while_staging_marks_the_set_failed(tmp_path, monkeypatch):
-    """ENOSPC while writing: WriteError; after fail() the previous set is gone and the
-    manifest says failed, so no reader mixes the two runs."""
+def test_disk_full_while_staging_keeps_the_previous_set(tmp_path, monkeypatch):
+    """ENOSPC while staging: WriteError; fail() leaves the directory as it was, the previous
+    set complete and verified (no file of it was touched yet; the reference is the set as
+    written before)."""
     d = tmp_path / "o"
     _write(d, OLD)
     (d / "notes.txt").write_bytes(b"mine")
+    manifest = (d / MANIFEST).read_bytes()
     out = OutputSet(d, "run")
     out.write_bytes("trajectory.nc", b"new")
     real_write = os.write
@@ -190,13 +193,11 @@ def test_disk_full_while_staging_marks_the_set_failed(tmp_path, monkeypatch):
     with pytest.raises(WriteError, match="no space left on the device"):
         out.write_bytes("summary.json", b"x" * 100)
     monkeypatch.setattr(os, "write", real_write)
-    out.fail("disk full")
+    assert out.fail("disk full") is True
     out.close()
-    entry = read_manifest(d)["sets"]["run"]
-    assert entry["state"] == "failed" and entry["error"] == "disk full"
-    assert _contents(d) == {"notes.txt": b"mine"}
-    with pytest.raises(ValueError, match="failed"):
-        read_set(d)
+    assert (d / MANIFEST).read_bytes() == manifest
+    assert set(read_set(d)["files"]) == set(OLD)
+    assert _contents(d) == {**OLD, "notes.txt": b"mine"}
 
 
 def test_failure_during_swap_is_never_complete(tmp_path, monkeypatch):
@@ -227,7 +228,7 @@ def test_failure_during_swap_is_never_complete(tmp_path, monkeypatch):
 
 
 def test_real_disk_full(tmp_path):
-    """A 200 kB tmpfs (root only): WriteError, no crash; the set is marked failed."""
+    """A 200 kB tmpfs (root only): WriteError, no crash; nothing is left but the lock."""
     mnt = tmp_path / "mnt"
     mnt.mkdir()
     proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)])
@@ -237,9 +238,9 @@ def test_real_disk_full(tmp_path):
         with OutputSet(mnt / "o", "run") as out:
             with pytest.raises(WriteError, match="no space left") as err:
                 out.write_bytes("trajectory.nc", os.urandom(400_000))
-            out.fail(str(err.value))
-        assert read_manifest(mnt / "o")["sets"]["run"]["state"] == "failed"
-        assert {p.name for p in (mnt / "o").iterdir()} == {output.LOCK, MANIFEST}
+            assert out.fail(str(err.value)) is True  # nothing was there before
+        assert read_manifest(mnt / "o") == {}
+        assert {p.name for p in (mnt / "o").iterdir()} == {output.LOCK}
     finally:
         subprocess.run(["umount", str(mnt)], check=False)
 
