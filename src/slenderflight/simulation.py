@@ -129,7 +129,8 @@ def simulate(
     when ``cancel()``, polled at the same pauses, returns True (then simulate leaves
     SIGINT alone: the caller owns it, as :func:`slenderflight.batch.simulate_many` does).
     A :class:`~slenderflight.cost.SlowFlightWarning` is issued before a flight whose estimated
-    cost is large.
+    cost is large (:func:`~slenderflight.cost.estimated_cost`: from the model's Jacobian at
+    the state it starts from, before the first step).
     """
     # keyword options are checked against the [solver] schema's ranges
     opts = solver_with(
@@ -161,14 +162,15 @@ def simulate(
             f"solver.backend: the SciPy reference flies the piecewise-linear joint laws; "
             f'joint.law = "{model.case.joint.law}" needs backend = "compiled"'
         )
-    warn_if_slow(model, opts)
     p = model.arrays
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
+    region0, memory0 = _initial_joint(y, model)
+    # from the model and the state the flight starts from, before any step
+    slow = warn_if_slow(model, opts, y, region0, memory0)
     grid = sample_grid(t_max, rate)
     # every grid sample of the flight, written in place (row k holds the state at grid[k])
     rows = np.empty((grid.size, y.size))
     rows[0] = y
-    region0, memory0 = _initial_joint(y, model)
     run = _Run(
         model=model,
         opts=opts,
@@ -182,6 +184,7 @@ def simulate(
         thrust_on=1.0 if model.burn_time > 0.0 else 0.0,
         start=_time.perf_counter(),
         progress=progress,
+        slow=slow,
     )
     run.law_changes.append((0.0, region0, memory0))
     if validity_margin(y, p, limits) <= 0.0:
@@ -262,6 +265,8 @@ class _Run:
     thrust_on: float
     start: float
     progress: Callable[[float], None] | None = None
+    #: why the flight was estimated slow before it started ("" if it was not)
+    slow: str = ""
     n_switches: int = 0
     first_step: float = 0.0
     k_done: int = 1  # grid rows written
@@ -312,6 +317,10 @@ class _Run:
         )
 
     def failed(self, why: str) -> None:
+        """Stop with FAILED, naming what the estimate before the flight found slow (the
+        stiffness or mass that made the step fail, most often)."""
+        if self.slow:
+            why = f"{why}; estimated slow before the flight: {self.slow}"
         self.stop(Status.FAILED, f"{Status.FAILED.value} at t = {self.t:.6g} s: {why}")
 
 
