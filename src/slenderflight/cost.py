@@ -245,8 +245,9 @@ def estimated_cost(
 def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     """What eigenvalue ``i`` of the spectrum comes from, and what to change, as ``(kind,
     sentence)``: by the share of its mode's kinetic energy ``|lambda|^2 q^H M q`` that the
-    joint's spring and each section's bending store (the rest, where neither holds half:
-    the loads on the inertia, aerodynamic mostly)."""
+    joint's spring and each section's bending store: the largest of them, when together
+    they hold at least half (a coupled mode is named by its largest share); otherwise the
+    loads on the inertia, aerodynamic mostly."""
     from slenderflight.dynamics import mass_matrix_and_forces
     from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of
     from slenderflight.joints.piecewise import tangent
@@ -274,7 +275,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
         shares[j] = float(np.real(qj.conj() @ stiff @ qj)) / kinetic
     what = max(shares, key=shares.get)
     total = float(np.sum(p.mass))
-    if shares[what] < 0.5:
+    if sum(shares.values()) < 0.5:  # neither the joint nor the bending: the loads
         return "loads", (
             f"the loads on the vehicle's inertia (mostly aerodynamic; its mass is "
             f"{total:.3g} kg: check sections.*.mass_per_length); a heavier vehicle, or "

@@ -376,6 +376,10 @@ def write_netcdf(dataset, target) -> None:
     import h5netcdf
     from xarray.backends import H5NetCDFStore
 
+    if any(v.chunks is not None for v in dataset.variables.values()):
+        # dump_to_store queues Dask-backed data for a writer it never syncs: load it here
+        dataset = dataset.compute()
+
     def dump(fileobj) -> None:
         store = H5NetCDFStore(h5netcdf.File(fileobj, mode="w"), mode="w")
         try:

@@ -235,6 +235,13 @@ def _pct(value) -> str:
     return "-" if value is None or not np.isfinite(value) else f"{100.0 * value:+.1f} %"
 
 
+def _replace_netcdf(dataset, path: Path) -> None:
+    """Write ``dataset`` at ``path``, replacing a file of an earlier report there (a symlink
+    is removed, its target left as it was): :func:`write_netcdf` writes new files only."""
+    path.unlink(missing_ok=True)
+    write_netcdf(dataset, path)
+
+
 def write_report(rep: Reproduction, directory: str | Path) -> Path:
     """Write the report and its data into ``directory``; return the report's path."""
     from slenderflight.plots import (
@@ -269,7 +276,7 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
         frame.to_csv(data / f"{name}.csv", index=False)
     sweep = rep.stability.sweep.to_xarray()
     sweep.attrs["critical_speeds"] = str([(c.kind, c.speed) for c in rep.stability.critical])
-    write_netcdf(sweep, data / "stability_sweep.nc")
+    _replace_netcdf(sweep, data / "stability_sweep.nc")
     for key, rec in rep.records.items():
         if rec.history is None:
             continue
@@ -279,7 +286,7 @@ def write_report(rep: Reproduction, directory: str | Path) -> Path:
             coords={"time": ("time", rec.history["t"], {"units": "s"})},
             attrs={k: v for k, v in rec.summary.items() if isinstance(v, int | float | str)},
         )
-        write_netcdf(ds, data / f"{name}.nc")
+        _replace_netcdf(ds, data / f"{name}.nc")
 
     # ------------------------------------------------------------------ figures
     figures = {}

@@ -5,6 +5,7 @@ never overwrites a file without --force, and `reproduce` removes only its own fl
 from __future__ import annotations
 
 import json
+import os
 from importlib import resources
 from pathlib import Path
 
@@ -142,8 +143,15 @@ def _user_folder(path: Path) -> Path:
     return path
 
 
+def _contents(folder: Path) -> dict:
+    """Each entry's bytes (a regular file's; a FIFO's kind only: reading it would block)."""
+    return {p.name: p.read_bytes() if p.is_file() else "fifo" for p in folder.iterdir()}
+
+
 @pytest.mark.parametrize("resume", [False, True])
-@pytest.mark.parametrize("kind", ["user folder", "another study", "a file", "bad json"])
+@pytest.mark.parametrize(
+    "kind", ["user folder", "another study", "a file", "bad json", "a fifo study.json"]
+)
 def test_reproduce_refuses_a_flights_folder_that_is_not_its_store(
     kind, resume, tmp_path, capsys, no_flights
 ):
@@ -158,7 +166,9 @@ def test_reproduce_refuses_a_flights_folder_that_is_not_its_store(
             (store / "study.json").write_text(json.dumps(meta))
         elif kind == "bad json":
             (store / "study.json").write_text("{not json")
-    before = {p.name: p.read_bytes() for p in store.iterdir()} if store.is_dir() else None
+        elif kind == "a fifo study.json":  # never opened: a read would block for ever
+            os.mkfifo(store / "study.json")
+    before = _contents(store) if store.is_dir() else None
     args = ["reproduce", "-o", str(tmp_path / "rep")] + (["--resume"] if resume else [])
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -166,7 +176,7 @@ def test_reproduce_refuses_a_flights_folder_that_is_not_its_store(
     if before is None:
         assert store.read_text() == "keep me\n"
     else:
-        assert {p.name: p.read_bytes() for p in store.iterdir()} == before
+        assert _contents(store) == before
     assert not (tmp_path / "rep").exists()
 
 

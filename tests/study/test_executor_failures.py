@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from contextlib import closing, contextmanager
 
 import psutil
@@ -341,7 +342,9 @@ def test_the_package_cluster_takes_no_fixed_port_beside_a_running_dashboard(tmp_
 
     holder = None
     if _port_free(8787):
-        holder = LocalCluster(n_workers=0, processes=False, dashboard_address="127.0.0.1:8787")
+        with warnings.catch_warnings():  # taken meanwhile by another: held all the same
+            warnings.simplefilter("ignore")
+            holder = LocalCluster(n_workers=0, processes=False, dashboard_address="127.0.0.1:8787")
     try:
         assert not _port_free(8787)
         result = study(study_from_toml(SMALL), tmp_path / "o", dask_local=1)

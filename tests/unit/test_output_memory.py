@@ -237,3 +237,15 @@ def test_write_netcdf_refuses_an_existing_path(tmp_path, trajectory):
     buffer = io.BytesIO()
     write_netcdf(ds, buffer)
     assert buffer.getvalue().startswith(b"\x89HDF\r\n\x1a\n")
+
+
+def test_dask_backed_data_is_written_not_its_fill_values(tmp_path):
+    """Reference: the same Dataset in memory. A chunked (Dask) variable is computed before
+    HDF5 writes it (xarray's dump_to_store only queues such data for a writer that
+    write_netcdf never syncs, which left fill values in the file)."""
+    ds = xr.Dataset(
+        {"x": ("time", np.linspace(0.0, 1.0, 1000))}, coords={"time": np.arange(1000.0)}
+    )
+    write_netcdf(ds.chunk({"time": 100}), tmp_path / "chunked.nc")
+    with xr.open_dataset(tmp_path / "chunked.nc", engine="h5netcdf") as back:
+        np.testing.assert_array_equal(back["x"].values, ds["x"].values)

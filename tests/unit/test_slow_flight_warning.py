@@ -176,3 +176,19 @@ def test_a_failed_flight_names_what_the_estimate_found():
     assert "step size fell below round-off" in traj.message
     assert "estimated slow before the flight" in traj.message
     assert "mass is 5e-06 kg" in traj.message
+
+
+def test_a_coupled_joint_and_bending_mode_is_not_called_the_loads():
+    """Reference: the strain energies of the limiting mode. With five modes per section and a
+    linear joint (no band), the fastest mode shares its energy between the joint's spring
+    (about 0.38) and the bending (about 0.6): no single share holds half, together they hold
+    nearly all, so the cause named is elastic, not the loads on the inertia."""
+    from slenderflight.cost import _source, stiff_spectrum
+
+    case = sf.paper_case(5).with_changes(**{"joint.freeplay_total_deg": 0.0})
+    model = sf.assemble(case)
+    spectrum = stiff_spectrum(model, case.solver)
+    lam = spectrum["lam"]
+    top = int(np.argmax(np.abs(lam) / stability_radius(lam)))  # the smallest stable step
+    kind, _ = _source(model, spectrum, top)
+    assert kind in ("joint", "section")
