@@ -18,9 +18,10 @@ Conventions (see ``docs/model.md``):
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Callable
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 from pydantic import (
@@ -1091,6 +1092,39 @@ def _number(value: object) -> str:
     return str(value)
 
 
+def _model_of(annotation) -> type[BaseModel] | None:
+    """The schema block an annotation holds (``Refine | None``, ``list[Axis]``), if any."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in get_args(annotation):
+        found = _model_of(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def schema_keys(model: type[BaseModel], table: tuple[str, ...]) -> list[str]:
+    """The keys the schema ``model`` allows in the table at ``table`` (keys and list
+    indices from the top level: ``()``, ``("sections", "0")``, ``("joint",)``); none where
+    the path leaves the schema."""
+    node: type[BaseModel] | None = model
+    for part in table:
+        if part.isdigit():
+            continue
+        info = node.model_fields.get(part) if node is not None else None
+        node = None if info is None else _model_of(info.annotation)
+        if node is None:
+            return []
+    return list(node.model_fields)
+
+
+def did_you_mean(model: type[BaseModel], loc: tuple[str, ...]) -> str:
+    """``"; did you mean 'key'?"`` for the unknown key at ``loc`` when a key the schema
+    allows there is close to it (difflib), else ``""``."""
+    match = difflib.get_close_matches(loc[-1], schema_keys(model, loc[:-1]), n=1, cutoff=0.6)
+    return f"; did you mean {match[0]!r}?" if match else ""
+
+
 def format_problems(
     err: ValidationError,
     prefix: tuple[str, ...] = (),
@@ -1107,7 +1141,8 @@ def format_problems(
         loc = prefix + _location(item)
         msg = item["msg"]
         if item["type"] == "extra_forbidden":
-            msg = f"unknown key (not part of the {schema} schema)"
+            hint = did_you_mean(Case, _location(item)) if schema == "case" and loc else ""
+            msg = f"unknown key (not part of the {schema} schema{hint})"
         elif (
             item["type"] == "float_type"
             and len(item["loc"]) >= 2

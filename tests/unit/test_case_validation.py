@@ -363,8 +363,9 @@ def test_errors_give_file_and_line(tmp_path):
         "Input should be a number or a table {x = [...], value = [...]}",
         f"  {path}:{line_of('stiffness')}: joint.stiffness: "
         "Input should be greater than or equal to 1e-06 (got -1.0)",
-        # an unknown key's value is not echoed (the file may be any file)
-        f"  {path}:{line_of('forse')}: thrust.forse: unknown key (not part of the case schema)",
+        # an unknown key's value is not echoed (the file may be any file); the key meant is
+        f"  {path}:{line_of('forse')}: thrust.forse: unknown key (not part of the case schema; "
+        "did you mean 'force'?)",
     ]
 
 
@@ -490,3 +491,37 @@ def test_with_changes_still_changes():
         **{"joint.stiffness": 1e6, "sections.1.lift_slope.value.3": 0.5, "name": "x"}
     )
     assert case.joint.stiffness == 1e6 and case.sections[1].lift_slope.value[3] == 0.5
+
+
+def test_a_misspelt_case_key_gets_the_key_meant(tmp_path):
+    """Reference: the schema's own keys at that place (difflib's closest, cutoff 0.6): a
+    misspelt key in a section, in [joint] and at the top level names the key meant; a key
+    close to nothing gets no suggestion."""
+    from slenderflight.case import CaseError
+    from slenderflight.io import case_to_toml, load_case
+
+    text = case_to_toml(sf.paper_case(2))
+    path = tmp_path / "c.toml"
+    for changed, expected in (
+        (
+            text.replace("bending_stiffness =", "bending_stifness =", 1),
+            "sections.0.bending_stifness: unknown key (not part of the case schema; "
+            "did you mean 'bending_stiffness'?)",
+        ),
+        (
+            text.replace("[joint]\n", "[joint]\nstifness = 1.0\n", 1),
+            "joint.stifness: unknown key (not part of the case schema; did you mean 'stiffness'?)",
+        ),
+        (
+            "naem = 'x'\n" + text,
+            "naem: unknown key (not part of the case schema; did you mean 'name'?)",
+        ),
+        (
+            text.replace("[joint]\n", "[joint]\nqwxz = 1.0\n", 1),
+            "joint.qwxz: unknown key (not part of the case schema)",
+        ),
+    ):
+        path.write_text(changed)
+        with pytest.raises(CaseError) as err:
+            load_case(path)
+        assert expected in str(err.value), str(err.value)

@@ -54,11 +54,18 @@ import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal, get_args
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from slenderflight.case import Case, CaseError, field_error, format_problems, problem_message
+from slenderflight.case import (
+    Case,
+    CaseError,
+    field_error,
+    format_problems,
+    problem_message,
+    schema_keys,
+)
 from slenderflight.io import line_prefix, load_case, read_case_text
 
 STUDY_VERSION = 1
@@ -333,29 +340,10 @@ def base_case(spec: StudySpec, root: str | Path | None = None) -> Case:
         raise CaseError(f"base_file {spec.base_file!r}: {err}") from None
 
 
-def _model_of(annotation) -> type[BaseModel] | None:
-    """The schema block an annotation holds (``Refine | None``, ``list[Axis]``), if any."""
-    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
-    for arg in get_args(annotation):
-        found = _model_of(arg)
-        if found is not None:
-            return found
-    return None
-
-
 def _study_keys(table: tuple[str, ...]) -> list[str]:
     """The keys the study schema allows in the table at ``table`` (keys and list indices
     from the top level: ``()``, ``("axes", "0")``, ``("refine",)``)."""
-    model: type[BaseModel] | None = StudySpec
-    for part in table:
-        if part.isdigit():
-            continue
-        info = model.model_fields.get(part) if model is not None else None
-        model = None if info is None else _model_of(info.annotation)
-        if model is None:
-            return []
-    return list(model.model_fields)
+    return schema_keys(StudySpec, table)
 
 
 def _suggest_keys(err: ValidationError, lines: list[str]) -> list[str]:
