@@ -107,8 +107,12 @@ def test_a_straight_thrust_and_drag_flight_against_its_closed_form():
     assert s["max_dynamic_pressure_time_s"] == burn
     assert s["max_mach"] == pytest.approx(v_burn / a, rel=1e-9)
     assert s["max_mach_time_s"] == burn
+    # the pitch and the flight path are each integrated to rtol (1e-10) of their 30 deg: the
+    # angle of attack between them is zero to that, with a margin of 10 (seen: 1.6e-9 deg
+    # on the oldest allowed versions, 0 on the newest)
+    zero = 10 * 1e-10 * 30.0
     for j in (1, 2):
-        assert s[f"max_angle_of_attack{j}_deg"] == pytest.approx(0.0, abs=1e-9)
+        assert s[f"max_angle_of_attack{j}_deg"] == pytest.approx(0.0, abs=zero)
     assert s["apogee_time_s"] is None  # no gravity: it never comes down
 
 
