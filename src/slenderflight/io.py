@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import os
 import re
-import stat
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import tomli_w
 from pydantic import ValidationError
 
 from slenderflight.case import Case, CaseError, Solver, format_problems, problem_message
+from slenderflight.files import read_regular
 from slenderflight.propulsion import read_rasp
 
 __all__ = [
@@ -109,35 +109,7 @@ def read_case_text(path: str | Path) -> str:
     def fail(reason: str) -> CaseError:
         return CaseError(f"cannot read case file {name}: {reason}")
 
-    try:
-        info = os.stat(path)
-    except ValueError:  # embedded NUL
-        raise fail("the path contains a NUL character") from None
-    except OSError as err:
-        raise fail(err.strerror or str(err)) from None
-    except TypeError:
-        raise fail("the path is not a string") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise fail(f"not a regular file ({_file_kind(info.st_mode)})")
-    if info.st_size > MAX_CASE_BYTES:
-        raise fail(f"{info.st_size} bytes; case files are limited to 1 MiB ({MAX_CASE_BYTES})")
-    try:
-        # O_NONBLOCK: should the path have become a FIFO since the stat, open() returns
-        # at once instead of waiting for a writer, and the fstat below refuses it
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-        fd = os.open(path, flags)
-    except OSError as err:
-        raise fail(err.strerror or str(err)) from None
-    with os.fdopen(fd, "rb") as handle:
-        mode = os.fstat(handle.fileno()).st_mode
-        if not stat.S_ISREG(mode):
-            raise fail(f"not a regular file ({_file_kind(mode)})")
-        try:
-            raw = handle.read(MAX_CASE_BYTES + 1)
-        except OSError as err:
-            raise fail(err.strerror or str(err)) from None
-    if len(raw) > MAX_CASE_BYTES:
-        raise fail(f"more than {MAX_CASE_BYTES} bytes; case files are limited to 1 MiB")
+    raw = read_regular(path, MAX_CASE_BYTES, "case files are limited to 1 MiB", fail)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as err:
@@ -146,19 +118,6 @@ def read_case_text(path: str | Path) -> str:
             f"not UTF-8 text (byte 0x{raw[err.start]:02x} at line {line}, offset {err.start})"
         ) from None
     return text.removeprefix("\ufeff")  # a UTF-8 byte-order mark, as Windows editors write
-
-
-def _file_kind(mode: int) -> str:
-    for test, kind in (
-        (stat.S_ISDIR, "a directory"),
-        (stat.S_ISFIFO, "a FIFO"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-        (stat.S_ISSOCK, "a socket"),
-    ):
-        if test(mode):
-            return kind
-    return "not a plain file"
 
 
 def load_case(path: str | Path) -> Case:

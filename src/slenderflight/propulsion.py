@@ -25,7 +25,6 @@ import codecs
 import math
 import os
 import re
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -33,6 +32,7 @@ import numpy as np
 from numba import njit
 
 from slenderflight.case import CaseError
+from slenderflight.files import read_regular
 
 #: Largest motor file read [bytes].
 MAX_MOTOR_BYTES = 1 << 20
@@ -93,19 +93,6 @@ def _printable(path) -> str:
     return name if name.isprintable() else repr(name)
 
 
-def _file_kind(mode: int) -> str:
-    for test, kind in (
-        (stat.S_ISDIR, "a directory"),
-        (stat.S_ISFIFO, "a FIFO"),
-        (stat.S_ISCHR, "a character device"),
-        (stat.S_ISBLK, "a block device"),
-        (stat.S_ISSOCK, "a socket"),
-    ):
-        if test(mode):
-            return kind
-    return "not a plain file"
-
-
 def _read_regular(path, name: str) -> bytes:
     """The bytes of ``path``, a regular file of at most :data:`MAX_MOTOR_BYTES`; anything
     else is refused without reading from it (a FIFO is never opened for a blocking read)."""
@@ -113,36 +100,8 @@ def _read_regular(path, name: str) -> bytes:
     def fail(reason: str) -> CaseError:
         return CaseError(f"cannot read motor file {name}: {reason}")
 
-    try:
-        info = os.stat(path)
-    except ValueError:  # an embedded NUL
-        raise fail("the path contains a NUL character") from None
-    except OSError as err:
-        raise fail(err.strerror or str(err)) from None
-    except TypeError:
-        raise fail("the path is not a string") from None
-    if not stat.S_ISREG(info.st_mode):
-        raise fail(f"not a regular file ({_file_kind(info.st_mode)})")
-    if info.st_size > MAX_MOTOR_BYTES:
-        raise fail(f"{info.st_size} bytes; motor files are limited to {MAX_MOTOR_BYTES} bytes")
-    try:
-        # O_NONBLOCK: should the path have become a FIFO since the stat, open() returns at
-        # once instead of waiting for a writer, and the fstat below refuses it
-        flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
-        fd = os.open(path, flags)
-    except OSError as err:
-        raise fail(err.strerror or str(err)) from None
-    with os.fdopen(fd, "rb") as handle:
-        mode = os.fstat(handle.fileno()).st_mode
-        if not stat.S_ISREG(mode):
-            raise fail(f"not a regular file ({_file_kind(mode)})")
-        try:
-            raw = handle.read(MAX_MOTOR_BYTES + 1)
-        except OSError as err:
-            raise fail(err.strerror or str(err)) from None
-    if len(raw) > MAX_MOTOR_BYTES:
-        raise fail(f"more than {MAX_MOTOR_BYTES} bytes; motor files are limited to that")
-    return raw
+    note = f"motor files are limited to {MAX_MOTOR_BYTES} bytes"
+    return read_regular(path, MAX_MOTOR_BYTES, note, fail)
 
 
 #: A line break of any convention (the line numbers of the errors count these)
