@@ -104,13 +104,15 @@ def test_a_stiff_joint_region_warns_naming_its_stiffness(case, field):
 
 def test_tiny_masses_warn_naming_the_mass():
     """Sections of 1e-6 kg/m (a 5e-6 kg vehicle): the Jacobian's top eigenvalue at the
-    start, 1.09e7 rad/s, is the loads on that inertia; the warning names the mass and
-    the field to check."""
+    start, 1.09e7 rad/s, is the two sections bending together on that inertia (their strain
+    energies hold 0.46 and 0.50 of the mode's kinetic energy); the warning names the
+    bending over the mass per length, the field to check, and the section's mass."""
     case = _light()
     model = sf.assemble(case)
     cost = estimated_cost(model, case.solver)
     assert cost["omega_top"] == pytest.approx(1.09e7, rel=0.02)
-    with pytest.warns(SlowFlightWarning, match=r"mass is 5e-06 kg.*mass_per_length"):
+    match = r"bending.*sections\.1\.mass_per_length, a section of 2\.5e-06 kg"
+    with pytest.warns(SlowFlightWarning, match=match):
         warn_if_slow(model, case.solver)
 
 

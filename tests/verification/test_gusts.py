@@ -118,8 +118,9 @@ def test_gust_response_against_the_linearised_model():
     follows the linearised model ``d' = A d + B(t)`` (``A`` the Jacobian about the straight
     flight, ``B`` the forces above on the reference line, so each strip meets the gust
     ``x / U`` after the nose: the convection delay), integrated by SciPy. The flights differ
-    from it by the nonlinear remainder, O(gust / U) of it: observed 9e-9 … 1.2e-7 of each
-    coordinate's largest disturbance, bound 1e-5."""
+    from it by the nonlinear remainder, O(gust / U) = 3.3e-5 of it, and by the flights'
+    own error: observed 9e-9 … 7.6e-6 of each coordinate's largest disturbance (1.1e-5 on
+    the oldest allowed versions, in the second mode's rate), bound 3 gust / U = 1e-4."""
     gust = {**GUST, "amplitude": 0.01}
     d = case_dict(
         2,
@@ -162,7 +163,7 @@ def test_gust_response_against_the_linearised_model():
     scale = np.abs(disturbance[:, cols]).max(axis=0)
     assert scale.min() > 0.0
     err = np.abs(disturbance[:, cols] - sol.y.T[:, cols]).max(axis=0) / scale
-    assert np.all(err < 1e-5), err
+    assert np.all(err < 3.0 * gust["amplitude"] / 300.0), err
 
 
 def test_no_gust_is_today():
