@@ -12,6 +12,9 @@ import textwrap
 import time
 
 import pytest
+from output_helpers import NEW, OLD
+from output_helpers import contents as _contents
+from output_helpers import write_set as _write
 
 from slenderflight import output
 from slenderflight.output import (
@@ -23,30 +26,6 @@ from slenderflight.output import (
     read_set,
     write_file_atomic,
 )
-
-
-def _write(directory, files: dict[str, bytes], command: str = "run", **meta) -> list:
-    with OutputSet(directory, command) as out:
-        for name, data in files.items():
-            out.write_bytes(name, data)
-        return out.commit(**meta)
-
-
-def _contents(directory) -> dict[str, bytes]:
-    return {
-        p.name: p.read_bytes()
-        for p in directory.iterdir()
-        if p.is_file() and not p.is_symlink() and p.name != MANIFEST and p.name[0] != "."
-    }
-
-
-OLD = {
-    "trajectory.nc": b"old nc",
-    "summary.json": b"old json",
-    "trajectory.png": b"old png",
-    "joint_angle.png": b"old png 2",
-}
-NEW = {"trajectory.nc": b"new nc" * 1000, "summary.json": b"new json"}
 
 
 def test_commit_writes_set_and_manifest_last(tmp_path):
