@@ -149,20 +149,13 @@ def stiff_spectrum(
 
 
 def _jacobian(y0, thrust_on, p, region, memory) -> tuple[np.ndarray, np.ndarray]:
-    """``d rhs / d y`` by the complex step, and ``rhs`` itself (the real part of the same
-    evaluations, exact to round-off): one compiled entry, the right-hand side's complex
-    one, loaded at a process's first flight."""
+    """``d rhs / d y`` by the complex step (Radau's own, exact to round-off), and ``rhs``
+    itself (through the same complex entry of the right-hand side)."""
     from slenderflight.dynamics import rhs
+    from slenderflight.integrate.radau import jacobian
 
-    n = y0.size
-    jac = np.empty((n, n))
-    f0 = np.zeros(n)
-    for k in range(n):
-        y = y0.astype(complex)
-        y[k] += 1j * COMPLEX_STEP
-        column = rhs(0.0, y, thrust_on, p, region, memory)
-        jac[:, k] = column.imag / COMPLEX_STEP
-        f0 = column.real
+    jac = jacobian(0.0, y0, thrust_on, p, region, memory)
+    f0 = rhs(0.0, y0.astype(complex), thrust_on, p, region, memory).real
     return jac, f0
 
 
