@@ -4,6 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pandas as pd
+
+from slenderflight.study import StudySpec
+from slenderflight.study.plan import Plan
+from slenderflight.study.run import StudyResult
+
+JOINT, LAUNCH = "initial.joint_angle_deg", "initial.launch_angle_deg"
+
 SMALL = """\
 study_version = 1
 name = "small"
@@ -39,3 +47,25 @@ def write_study(directory: Path, text: str = SMALL, name: str = "study.toml") ->
 def comparable(table):
     """The table without the one column that differs from run to run (the wall time)."""
     return table.drop(columns=["wall_time_s"])
+
+
+def synthetic_result(spec: dict, directory) -> StudyResult:
+    """A StudyResult of ``spec`` with made-up rows (no flights): "upper" where the launch
+    angle exceeds 30 + 10 x the joint angle, ranges and times from the launch angle."""
+    plan = Plan.of(StudySpec.model_validate({"base": "paper", "base_modes": 0, **spec}))
+    rows = []
+    for flight in plan.flights():
+        v = flight.values
+        upper = v[LAUNCH] > 30.0 + 10.0 * v[JOINT] + 5.0 * flight.sample
+        rows.append(
+            {
+                "index": flight.index,
+                "fidelity": "full",
+                **v,
+                "status": "impact",
+                "range_m": 1e3 * (4.0 + v[LAUNCH] / 10.0) + 10.0 * flight.sample,
+                "flight_time_s": 30.0 + v[LAUNCH] + 0.1 * flight.sample**2,
+                "final_joint_region": "upper" if upper else "lower",
+            }
+        )
+    return StudyResult(pd.DataFrame(rows), plan, directory)

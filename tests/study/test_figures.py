@@ -13,8 +13,9 @@ import pandas as pd
 import pytest
 import xarray as xr
 from PIL import Image
+from study_helpers import synthetic_result
 
-from slenderflight.study import StudySpec, load_study, study
+from slenderflight.study import load_study, study
 from slenderflight.study.figures import (
     MAX_MAP_FILES,
     NO_IMPACT_POINT,
@@ -27,8 +28,6 @@ from slenderflight.study.figures import (
     plot_outcome_map,
     plot_study,
 )
-from slenderflight.study.plan import Plan
-from slenderflight.study.run import StudyResult
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 JOINT, LAUNCH = "initial.joint_angle_deg", "initial.launch_angle_deg"
@@ -330,28 +329,6 @@ def test_plot_study_of_the_table7_map(table7, tmp_path):
     np.testing.assert_allclose(
         d["covariance"], np.cov(impacts["range_m"], impacts["flight_time_s"]), rtol=1e-12
     )
-
-
-def synthetic_result(spec: dict, directory) -> StudyResult:
-    """A StudyResult of ``spec`` with made-up rows (no flights): "upper" where the launch
-    angle exceeds 30 + 10 x the joint angle, ranges and times from the launch angle."""
-    plan = Plan.of(StudySpec.model_validate({"base": "paper", "base_modes": 0, **spec}))
-    rows = []
-    for flight in plan.flights():
-        v = flight.values
-        upper = v[LAUNCH] > 30.0 + 10.0 * v[JOINT] + 5.0 * flight.sample
-        rows.append(
-            {
-                "index": flight.index,
-                "fidelity": "full",
-                **v,
-                "status": "impact",
-                "range_m": 1e3 * (4.0 + v[LAUNCH] / 10.0) + 10.0 * flight.sample,
-                "flight_time_s": 30.0 + v[LAUNCH] + 0.1 * flight.sample**2,
-                "final_joint_region": "upper" if upper else "lower",
-            }
-        )
-    return StudyResult(pd.DataFrame(rows), plan, directory)
 
 
 def axis(field: str, values: list) -> dict:

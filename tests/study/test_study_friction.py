@@ -8,17 +8,14 @@ import io
 import re
 
 import numpy as np
-import pandas as pd
 import pytest
 from PIL import Image
-from study_helpers import SMALL, write_study
+from study_helpers import SMALL, synthetic_result, write_study
 
 from slenderflight.case import CaseError
 from slenderflight.cli import PROGRESS_LINES, _ProgressBar, main
-from slenderflight.study import StudySpec, study_from_toml
+from slenderflight.study import study_from_toml
 from slenderflight.study.figures import plot_study
-from slenderflight.study.plan import Plan
-from slenderflight.study.run import StudyResult
 
 JOINT, LAUNCH = "initial.joint_angle_deg", "initial.launch_angle_deg"
 
@@ -92,27 +89,6 @@ def test_the_cli_prints_the_suggestion_on_its_one_error_line(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- one-value axes
-def _result(spec: dict, directory) -> StudyResult:
-    """A StudyResult of ``spec`` with made-up rows (no flights): "upper" where the launch
-    angle exceeds 30 + 10 x the joint angle."""
-    plan = Plan.of(StudySpec.model_validate({"base": "paper", "base_modes": 0, **spec}))
-    rows = []
-    for flight in plan.flights():
-        v = flight.values
-        rows.append(
-            {
-                "index": flight.index,
-                "fidelity": "full",
-                **v,
-                "status": "impact",
-                "range_m": 1e3 * (4.0 + v[LAUNCH] / 10.0) + 10.0 * flight.sample,
-                "flight_time_s": 30.0 + v[LAUNCH] + 0.1 * flight.sample**2,
-                "final_joint_region": "upper" if v[LAUNCH] > 30.0 + 10.0 * v[JOINT] else "lower",
-            }
-        )
-    return StudyResult(pd.DataFrame(rows), plan, directory)
-
-
 def _axis(field: str, values: list, mode: str = "cross") -> dict:
     return {"field": field, "values": values, "mode": mode}
 
@@ -129,7 +105,7 @@ GRID = [
 def test_one_value_axes_are_scalar_coordinates_not_dimensions(tmp_path):
     """Reference: the plan (3 x 2 points of more than one value; the one-value cross axis
     and both fields of the one-point zip group are fixed settings)."""
-    result = _result({"axes": GRID}, tmp_path)
+    result = synthetic_result({"axes": GRID}, tmp_path)
     for ds in (result.to_xarray(), result.map_dataset()):
         assert tuple(ds.sizes.items()) == ((JOINT, 3), (LAUNCH, 2))
         assert ds["range_m"].dims == (JOINT, LAUNCH)
@@ -138,7 +114,7 @@ def test_one_value_axes_are_scalar_coordinates_not_dimensions(tmp_path):
         assert float(ds["solver.max_time"]) == 60.0
         table = result.table.set_index("index")
         np.testing.assert_array_equal(ds["range_m"].values.ravel(), table["range_m"].to_numpy())
-    mc = _result(
+    mc = synthetic_result(
         {
             "axes": [_axis(JOINT, [0.0]), _axis(LAUNCH, [32.0])],
             "samples": 4,
@@ -165,7 +141,7 @@ def test_plot_titles_show_each_fixed_setting_as_name_equals_value(tmp_path):
     """Reference: the plan's one-value axes: ``thrust.force = 3000`` and both fields of
     the one-point zip group, on the map and the histograms; a map per value of a third
     axis names that axis once ("at ..."), not again among the fixed settings."""
-    result = _result({"axes": GRID}, tmp_path)
+    result = synthetic_result({"axes": GRID}, tmp_path)
     titles = _titles(plot_study(result, tmp_path))
     fixed = "thrust.force = 3000, thrust.burn_time = 5, solver.max_time = 60"
     assert titles["outcome_map.png"].endswith(f"\n{fixed}")
@@ -173,7 +149,7 @@ def test_plot_titles_show_each_fixed_setting_as_name_equals_value(tmp_path):
     wide = [*GRID[:3], _axis(LAUNCH, [20.0, 40.0]), _axis("initial.speed", [20.0, 30.0])]
     out = tmp_path / "wide"
     out.mkdir()
-    titles = _titles(plot_study(_result({"axes": wide}, tmp_path), out))
+    titles = _titles(plot_study(synthetic_result({"axes": wide}, tmp_path), out))
     first = titles["outcome_map-0.png"]
     assert first.startswith("study: outcome map at initial.speed = 20\n")
     assert first.count("initial.speed") == 1 and first.endswith("thrust.burn_time = 5")
