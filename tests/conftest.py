@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import subprocess
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,6 +16,21 @@ import slenderflight as sf
 from slenderflight.dynamics import mass_matrix_and_forces
 from slenderflight.paper_case import paper_case_dict
 from slenderflight.simulation import initial_state
+
+
+@contextmanager
+def tmpfs(directory: Path, size: str):
+    """A tmpfs of ``size`` (``"200k"``) mounted at the new folder ``directory`` for the
+    ``with`` block, unmounted after; the test is skipped where none can be mounted (not
+    root)."""
+    directory.mkdir()
+    mount = ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(directory)]
+    if subprocess.run(mount, check=False).returncode != 0:
+        pytest.skip("cannot mount a tmpfs here")
+    try:
+        yield directory
+    finally:
+        subprocess.run(["umount", str(directory)], check=False)
 
 
 def case_dict(n_modes: int = 2, **changes) -> dict:

@@ -24,6 +24,8 @@ from slenderflight.io import load_case
 from slenderflight.output import OutputSet, read_manifest, read_set
 from slenderflight.results import Status
 
+from conftest import tmpfs
+
 RUN_FILES = {"trajectory.nc", "summary.json"}
 PLOTS = {"trajectory.png", "joint_angle.png", "joint_phase.png", "modal_coordinates.png"}
 
@@ -380,12 +382,7 @@ def test_sigkill_during_a_real_run_keeps_the_previous_result(tmp_path, case):
 def test_real_disk_full(tmp_path, case, capsys):
     """`run` onto a 120 kB tmpfs (root only): one line, exit 4, no crash, nothing left but
     the lock (there was no previous set); a run without plots then fits."""
-    mnt = tmp_path / "mnt"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=120k", "tmpfs", str(mnt)])
-    if proc.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
+    with tmpfs(tmp_path / "mnt", "120k") as mnt:
         out = mnt / "out"
         assert main(["run", case, "-o", str(out)]) == 4
         lines = _err_lines(capsys)
@@ -394,5 +391,3 @@ def test_real_disk_full(tmp_path, case, capsys):
         assert {p.name for p in out.iterdir()} == {output.LOCK}
         assert main(["run", case, "-o", str(out), "--no-plots"]) == 0
         assert set(read_set(out)["files"]) == RUN_FILES
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)

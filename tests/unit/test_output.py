@@ -27,6 +27,8 @@ from slenderflight.output import (
     write_file_atomic,
 )
 
+from conftest import tmpfs
+
 
 def test_commit_writes_set_and_manifest_last(tmp_path):
     """The files land under their names; the manifest lists each with size and SHA-256."""
@@ -208,20 +210,13 @@ def test_failure_during_swap_is_never_complete(tmp_path, monkeypatch):
 
 def test_real_disk_full(tmp_path):
     """A 200 kB tmpfs (root only): WriteError, no crash; nothing is left but the lock."""
-    mnt = tmp_path / "mnt"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)])
-    if proc.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
+    with tmpfs(tmp_path / "mnt", "200k") as mnt:
         with OutputSet(mnt / "o", "run") as out:
             with pytest.raises(WriteError, match="no space left") as err:
                 out.write_bytes("trajectory.nc", os.urandom(400_000))
             assert out.fail(str(err.value)) is True  # nothing was there before
         assert read_manifest(mnt / "o") == {}
         assert {p.name for p in (mnt / "o").iterdir()} == {output.LOCK}
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
 
 
 def test_stale_staging_directory_is_removed(tmp_path):

@@ -23,7 +23,7 @@ import xarray as xr
 from slenderflight.output import OutputSet, WriteError, write_netcdf
 from slenderflight.results import Status, Trajectory
 
-from conftest import make_model
+from conftest import make_model, tmpfs
 
 
 @pytest.fixture(scope="module")
@@ -184,17 +184,10 @@ def test_a_real_full_disk_never_reaches_hdf5(tmp_path):
     """A 300 kB tmpfs (root only) filled by NetCDF files of growing size: HDF5 writing to
     such a disk itself failed with RuntimeErrors and a segmentation fault at close; through
     write_netcdf every one that does not fit is a WriteError and the process ends well."""
-    mnt = tmp_path / "mnt"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=300k", "tmpfs", str(mnt)])
-    if proc.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
+    with tmpfs(tmp_path / "mnt", "300k") as mnt:
         proc = subprocess.run(
             [sys.executable, "-c", _FULL_DISK, str(mnt / "o")], capture_output=True, text=True
         )
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.splitlines()[-1] == "done"
     assert "fits 10000" in proc.stdout and "fits 39750" not in proc.stdout

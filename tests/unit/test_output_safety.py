@@ -7,7 +7,6 @@ import errno
 import hashlib
 import json
 import os
-import subprocess
 
 import pytest
 from output_helpers import NEW, OLD
@@ -24,6 +23,8 @@ from slenderflight.output import (
     read_manifest,
     read_set,
 )
+
+from conftest import tmpfs
 
 
 def _record(data: bytes) -> dict:
@@ -205,12 +206,7 @@ def test_ctrl_c_after_the_writing_manifest_puts_the_previous_one_back(tmp_path, 
 def test_real_disk_full_keeps_the_previous_set(tmp_path):
     """A 200 kB tmpfs (root only) holding a small complete set: a new set too large for it
     fails with ENOSPC while staging, and the small set stays complete and verified."""
-    mnt = tmp_path / "mnt"
-    mnt.mkdir()
-    proc = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)])
-    if proc.returncode != 0:
-        pytest.skip("cannot mount a tmpfs here")
-    try:
+    with tmpfs(tmp_path / "mnt", "200k") as mnt:
         d = mnt / "o"
         _write(d, OLD)
         with OutputSet(d, "run") as out:
@@ -218,8 +214,6 @@ def test_real_disk_full_keeps_the_previous_set(tmp_path):
                 out.write_bytes("trajectory.nc", os.urandom(400_000))
             assert out.fail(str(err.value)) is True
         assert _contents(d) == OLD and set(read_set(d)["files"]) == set(OLD)
-    finally:
-        subprocess.run(["umount", str(mnt)], check=False)
 
 
 @pytest.fixture
