@@ -481,8 +481,7 @@ def _check_reproduce_store(store: Path) -> None:
     """Refuse a ``.NAME.flights`` beside the report that is not the flight store of a
     reproduce (its ``study.json`` says so): whatever else is there is never removed (nor
     continued by ``--resume``). An empty directory is a run killed before it began."""
-    import stat
-
+    from slenderflight.files import read_regular
     from slenderflight.study.store import FORMAT, STUDY_JSON
 
     if not store.exists() and not store.is_symlink():
@@ -492,11 +491,9 @@ def _check_reproduce_store(store: Path) -> None:
     elif not any(True for _ in store.iterdir()):
         return
     else:
-        path = store / STUDY_JSON
         try:  # a regular file only: a FIFO there would block the read
-            if not stat.S_ISREG(os.lstat(path).st_mode):
-                raise OSError(f"{path} is not a regular file")
-            meta = json.loads(path.read_text(encoding="utf-8"))
+            data = read_regular(store / STUDY_JSON, 256 << 20, "too large", OSError)
+            meta = json.loads(data.decode("utf-8"))
         except (OSError, UnicodeDecodeError, ValueError):
             meta = None
         spec = meta.get("spec") if isinstance(meta, dict) else None
