@@ -31,7 +31,6 @@ field              definition                                  paper symbol
 
 from __future__ import annotations
 
-import math
 from collections.abc import MutableMapping
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -40,8 +39,7 @@ import numpy as np
 
 from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
-from slenderflight.joints.law import FRICTION, HYSTERESIS, NO_SLIDER
-from slenderflight.joints.piecewise import law_of
+from slenderflight.joints import registry
 from slenderflight.modes import SectionModes, section_modes
 from slenderflight.propulsion import running_impulse
 from slenderflight.state import StateLayout
@@ -101,10 +99,9 @@ class ModelArrays(NamedTuple):
     strips: np.ndarray  # (2, 2, s) strips for the gust loads: [0] x [m], [1] weight x lift
     strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
-    joint_rigid: float  # 1: the constraint theta2 = theta1 instead of a spring
-    joint_law: np.ndarray  # (7, regions) the piecewise-linear law (joints.law's rows)
-    joint_slip: np.ndarray  # (4,) its slider: friction M_c, M_s; hysteresis k_h, M_y
-    joint_slider: float  # joints.law NO_SLIDER, FRICTION or HYSTERESIS
+    joint_kind: int  # the joint law's id (joints.registry)
+    joint_table: np.ndarray  # (rows, columns) the law's table (its module's pack)
+    joint_params: np.ndarray  # (entries,) the law's parameters (its module's pack)
     joint_offset: float
     joint_damping: float
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
@@ -120,6 +117,9 @@ class ModelArrays(NamedTuple):
     atmosphere_altitude: np.ndarray
     atmosphere_density: np.ndarray
     atmosphere_scale_height: float
+    #: one float per joint law: the kernels' signatures change with the laws
+    #: (joints.registry.law_token)
+    law_token: tuple
 
     # the packed arrays by name, for Python code (the compiled dynamics index them)
     @property
@@ -478,13 +478,10 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         strips=np.stack([strip_array(0), strip_array(1)]),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
-        joint_rigid=1.0 if case.joint.rigid else 0.0,
-        # a rigid joint: no spring and no breakpoint (its deflection stays 0)
-        joint_law=law_of(case.joint).table(),  # its restitution's dashpot set below
-        joint_slip=np.array(case.joint.slider, dtype=float),
-        joint_slider={"friction": FRICTION, "hysteresis": HYSTERESIS}.get(
-            case.joint.law, NO_SLIDER
-        ),
+        # the joint's law is packed below (a restitution needs the vehicle's inertia)
+        joint_kind=registry.LINEAR,
+        joint_table=np.zeros((7, 1)),
+        joint_params=np.zeros(4),
         joint_offset=case.joint.offset_rad,
         joint_damping=float(case.joint.damping),
         thrust_table=np.stack(
@@ -507,13 +504,10 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         atmosphere_altitude=altitude,
         atmosphere_density=density,
         atmosphere_scale_height=scale_height,
+        law_token=registry.law_token(),
     )
-    joint = case.joint
-    if joint.restitution < 1.0:
-        law = law_of(joint)
-        inertia = joint_inertia(arrays)
-        damping = [restitution_damping(joint.restitution, k, inertia) for k in law.stiffnesses]
-        arrays = arrays._replace(joint_law=law.with_contact_damping(damping).table())
+    kind, table, params = registry.pack(case.joint, lambda: joint_inertia(arrays))
+    arrays = arrays._replace(joint_kind=kind, joint_table=table, joint_params=params)
     check_finite(case, arrays)
     return Model(case=case, modes=modes, layout=layout, arrays=arrays)
 
@@ -532,17 +526,6 @@ def joint_inertia(arrays: ModelArrays) -> float:
     u = np.zeros(nd)
     u[2], u[3] = -1.0, 1.0
     return float(1.0 / (u @ np.linalg.solve(mass, u)))
-
-
-def restitution_damping(e: float, stiffness: float, inertia: float) -> float:
-    """The contact dashpot that gives one contact of a spring ``stiffness`` on ``inertia`` the
-    coefficient of restitution ``e`` (a linear spring-dashpot, its contact ending where it
-    began): ``e = exp(-zeta pi / sqrt(1 - zeta^2))``, ``c = 2 zeta sqrt(K I)``."""
-    if e >= 1.0:
-        return 0.0
-    log_e = math.log(e)
-    zeta = -log_e / math.sqrt(math.pi**2 + log_e**2)
-    return 2.0 * zeta * math.sqrt(stiffness * inertia)
 
 
 #: The case fields that feed each array of :class:`ModelArrays` (per section: under
@@ -568,8 +551,8 @@ _SCALAR_SOURCES = {
     "sound_speed": "aerodynamics.speed_of_sound",
     "wind_speed": "wind.speed",
     "gusts": "gusts",
-    "joint_law": "joint",
-    "joint_slip": "joint",
+    "joint_table": "joint",
+    "joint_params": "joint",
     "joint_offset": "joint.offset_deg",
     "joint_damping": "joint.damping",
     "thrust_table": "thrust.curve",

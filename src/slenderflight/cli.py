@@ -16,7 +16,7 @@ from pathlib import Path
 
 from slenderflight.assembly import assemble
 from slenderflight.io import CaseError, case_to_toml, load_case
-from slenderflight.joints.piecewise import law_states
+from slenderflight.joints.registry import law_of_joint
 from slenderflight.paper_case import paper_case
 
 DEFAULT_OUTPUT = "slenderflight-out"
@@ -304,7 +304,7 @@ def _stability(args, case, speeds, outputs, stability, modes_table, divergence_b
 
     model = assemble(case)
     kw = {"gravity": args.gravity, "thrust": args.thrust}
-    states = law_states(case.joint)  # the law's bounds: a region for each
+    states = law_of_joint(case.joint).states(case.joint)  # the law's bounds: a region each
     start = time.perf_counter()
     results = {
         name: stability(model, speeds, joint_region=region, **kw) for name, region in states.items()

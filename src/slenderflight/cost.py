@@ -242,8 +242,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     they hold at least half (a coupled mode is named by its largest share); otherwise the
     loads on the inertia, aerodynamic mostly."""
     from slenderflight.dynamics import mass_matrix_and_forces
-    from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of
-    from slenderflight.joints.piecewise import tangent
+    from slenderflight.joints.registry import law_of_joint
 
     p, lay, case = model.arrays, model.layout, model.case
     nd = lay.n_dof
@@ -254,12 +253,8 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     kinetic = np.abs(lam) ** 2 * float(np.real(q.conj() @ mass @ q))
     if not (np.isfinite(kinetic) and kinetic > 0.0):
         return "loads", "the model's dynamics; method = 'Radau' (implicit)"
-    k_spring = k_element = 0.0
-    if not case.joint.rigid:
-        k_spring = tangent(p.joint_law, int(spring_of(region)))[0]
-        if mode_of(region) == 0:  # a hysteretic element elastic
-            k_element = float(p.joint_slip[HYSTERESIS_STIFFNESS])
-    k_joint = k_spring + k_element
+    law = law_of_joint(case.joint)
+    k_joint = law.tangent(p.joint_table, p.joint_params, int(region))[0]
     shares = {"joint": k_joint * np.abs(q[3] - q[2]) ** 2 / kinetic}
     for j in range(2):
         n = int(p.n_modes[j])
@@ -282,7 +277,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
         except np.linalg.LinAlgError:
             inertia = math.nan
         return "joint", (
-            f"the joint's spring: {_joint_field(case.joint, region, k_spring, k_element)} = "
+            f"the joint's spring: {law.stiffness_source(case.joint, int(region))} = "
             f"{k_joint:.3g} N m/rad "
             f"in the region of its law the flight starts in, on the vehicle's inertia about "
             f"the joint, {inertia:.3g} kg m^2: sqrt(K/I) = {np.sqrt(k_joint / inertia):.3g} "
@@ -298,26 +293,6 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
         f" a section of {float(p.mass[what]):.3g} kg); fewer modes (sections.{what}.n_modes),"
         " or method = 'Radau' (implicit)"
     )
-
-
-def _joint_field(joint, region: int, spring: float, element: float) -> str:
-    """The case fields that set the joint's stiffness in ``region``: its spring's slope
-    ``spring`` there and a hysteretic element's ``element`` while elastic (those not 0)."""
-    from slenderflight.joints.law import spring_of
-    from slenderflight.joints.piecewise import law_of
-
-    code = int(spring_of(region))
-    fields = []
-    if spring > 0.0:
-        if joint.law == "piecewise-linear":
-            fields.append(f"joint.stiffnesses[{code + law_of(joint).home}]")
-        elif code == 0 and joint.freeplay_total_deg > 0.0:
-            fields.append("joint.inner_stiffness")
-        else:
-            fields.append("joint.stiffness")
-    if element > 0.0:
-        fields.append("joint.hysteresis_stiffness")
-    return " + ".join(fields) or "joint"
 
 
 def warn_if_slow(

@@ -20,16 +20,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from slenderflight.atmosphere import density_at, table_at, wind_at
-from slenderflight.joints.law import (
-    EXACT,
-    FRICTION,
-    NO_SLIDER,
-    joint_energy,
-    mode_of,
-    slip_moment,
-    spring_and_contact,
-    spring_of,
-)
+from slenderflight.joints.law import EXACT
+from slenderflight.joints.registry import law_energy, law_held, law_moment
 from slenderflight.propulsion import burn_state
 
 #: Largest number of generalised coordinates, 4 + 2 x 8 modes (the schema's bound on
@@ -211,17 +203,15 @@ def _fill(t, y, thrust_on, p, mass, f, region, memory):
             cd = table_at(mach, p.drag_mach, p.drag_cd, 0)
         f[0] -= qs * cd * speed * vx
         f[1] -= qs * cd * speed * vy
-    # joint spring and damper (acts +M on theta1, -M on theta2)
+    # the joint's law and its damper (acts +M on theta1, -M on theta2)
     delta = q[3] - q[2] - p.joint_offset
     rate = qd[3] - qd[2]
-    spring = region
-    if p.joint_slider != NO_SLIDER and region != EXACT:
-        spring = spring_of(region)
-    m_joint, m_contact = spring_and_contact(delta, rate, p.joint_law, spring)
+    m_joint, m_contact, m_slider = law_moment(
+        p.joint_kind, delta, rate, p.joint_table, p.joint_params, region, memory
+    )
     m_joint += p.joint_damping * rate
     m_joint += m_contact
-    if p.joint_slider != NO_SLIDER:
-        m_joint += slip_moment(delta, rate, p.joint_slip, region, memory)
+    m_joint += m_slider
     f[2] += m_joint
     f[3] -= m_joint
     # follower thrust at the tail of the aft section (Eq. T)
@@ -499,10 +489,8 @@ def rhs_into(t, y, thrust_on, p, out, region=EXACT, memory=0.0):
         for k in range(i + 1):
             mass[i, k] = 0.0
     _fill(t, y, thrust_on, p, mass, f, region, memory)
-    # a rigid joint, or one friction holds: the constraint theta2'' = theta1''
-    held = p.joint_rigid > 0.0 or (
-        p.joint_slider == FRICTION and region != EXACT and mode_of(region) == 0
-    )
+    # a joint its law holds (rigid, or stuck by friction): the constraint theta2'' = theta1''
+    held = law_held(p.joint_kind, region, p.joint_params)
     if held:
         _constrain_rigid_joint(mass, f)
     _cholesky_solve(mass, f)
@@ -570,5 +558,5 @@ def mechanical_energy(y, p, t=0.0):
         energy += g * (p.side[j] * gm * np.sin(th) + ie * np.cos(th))
         off += n
     delta = y[3] - y[2] - p.joint_offset
-    energy += joint_energy(delta, p.joint_law)
+    energy += law_energy(p.joint_kind, delta, p.joint_table, p.joint_params, 0.0)
     return energy

@@ -37,8 +37,8 @@ import numpy as np
 from slenderflight.assembly import Model, ModelArrays
 from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
-from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of, stuck
-from slenderflight.joints.piecewise import default_region, linear_table, tangent
+from slenderflight.joints import registry
+from slenderflight.joints.piecewise import linear_table
 
 COMPLEX_STEP = 1e-30
 
@@ -66,7 +66,12 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     _refuse_rigid(model)
     k_joint, _ = joint_state(model, joint_stiffness, None)
     arrays = model.arrays._replace(
-        joint_law=linear_table(k_joint), joint_offset=0.0, gravity=0.0, aero_on=0.0
+        joint_kind=registry.LINEAR,
+        joint_table=linear_table(k_joint),
+        joint_params=np.zeros_like(model.arrays.joint_params),
+        joint_offset=0.0,
+        gravity=0.0,
+        aero_on=0.0,
     )
     nd = model.layout.n_dof
     y0 = np.zeros(model.layout.n_state)
@@ -110,21 +115,17 @@ def at_ignition(arrays: ModelArrays) -> ModelArrays:
 
 def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, float]:
     """``(stiffness, contact dashpot)`` of the linearised joint (see :func:`linearize`):
-    a region's slope, and a hysteretic element's stiffness while it is elastic."""
-    table = model.arrays.joint_law
+    the law's tangent in a region, by default in its default region (for a hysteretic
+    element: elastic, the small motions about straight flight)."""
+    law = registry.law_of_joint(model.case.joint)
+    table, params = model.arrays.joint_table, model.arrays.joint_params
     if joint_region is not None:
         if joint_stiffness is not None:
             raise ValueError("give joint_stiffness or joint_region, not both")
-        k, dashpot = tangent(table, spring_of(joint_region))
-        slip = model.arrays.joint_slip
-        if slip[HYSTERESIS_STIFFNESS] > 0.0 and mode_of(joint_region) == 0:
-            k += float(slip[HYSTERESIS_STIFFNESS])
-        return k, dashpot
-    k_default, dashpot = tangent(table, default_region(table))
-    slip = model.arrays.joint_slip
+        return law.tangent(table, params, int(joint_region))
+    k_default, dashpot = law.tangent(table, params, law.default_region(table, params))
     if joint_stiffness is None:
-        # a hysteretic element elastic: the small motions about straight flight
-        return k_default + float(slip[HYSTERESIS_STIFFNESS]), dashpot
+        return k_default, dashpot
     k_joint = float(joint_stiffness)
     if not k_joint >= 0.0:
         raise ValueError(f"joint_stiffness must be >= 0 N m/rad, got {k_joint}")
@@ -179,12 +180,15 @@ def linearize(
     lay = model.layout
     _refuse_rigid(model)
     k_joint, dashpot = joint_state(model, joint_stiffness, joint_region)
-    # friction holding the joint: the rigid joint's fold, theta2 the same as theta1
-    locked = joint_region is not None and bool(stuck(joint_region, model.arrays.joint_slip))
+    # a region the law holds the joint in: the rigid joint's fold, theta2 as theta1
+    law = registry.law_of_joint(model.case.joint)
+    locked = joint_region is not None and bool(
+        law.held(int(joint_region), model.arrays.joint_params)
+    )
     arrays = at_ignition(model.arrays)._replace(
-        joint_law=linear_table(k_joint, dashpot),
-        joint_slip=np.zeros(4),
-        joint_rigid=1.0 if locked else 0.0,
+        joint_kind=registry.HELD if locked else registry.LINEAR,
+        joint_table=linear_table(k_joint, dashpot),
+        joint_params=np.zeros_like(model.arrays.joint_params),
         joint_offset=0.0,
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from slenderflight.assembly import Model  # noqa: E402
-from slenderflight.joints.law import BREAKS  # noqa: E402
+from slenderflight.joints.registry import law_of_joint  # noqa: E402
 from slenderflight.results import Trajectory  # noqa: E402
 
 
@@ -130,7 +130,8 @@ def _dead_band(ax, model: Model, horizontal: bool) -> None:
     """The joint law's breakpoints (the dead band's edges, a piecewise-linear law's
     stops) as lines of the joint angle."""
     p = model.arrays
-    for b in p.joint_law[BREAKS, :-1]:
+    law = law_of_joint(model.case.joint)
+    for b in law.breakpoints(p.joint_table, p.joint_params):
         level = np.degrees(b + p.joint_offset)
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")
 

@@ -26,10 +26,10 @@ from numba import njit
 
 from slenderflight.assembly import Model
 from slenderflight.atmosphere import density_at, wind_of
+from slenderflight.integrate.hold import stuck_moment
 from slenderflight.io import case_to_toml
-from slenderflight.joints import contact_moment, joint_moment, region_name
-from slenderflight.joints.law import FRICTION, has_slider, modes_of, slip_moment, spring_of
-from slenderflight.joints.stick import stuck_moment
+from slenderflight.joints.law import EXACT
+from slenderflight.joints.registry import law_held, law_moment, law_of_joint
 from slenderflight.output import OutputSet, package_version, write_netcdf
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -104,7 +104,7 @@ class Trajectory:
         for (start, region), end in zip(changes, ends, strict=True):
             # the side of the home region: a multi-stage law's outer stages count with
             # its first stop on that side (and a slider's mode is left out)
-            name = region_name(max(-1, min(1, spring_of(region))))
+            name = _SIDES[law_of_joint(self.model.case.joint).side(region)]
             out[name] += max(0.0, end - max(start, t_from))
         return out
 
@@ -129,12 +129,11 @@ class Trajectory:
             "joint_angle": y[:, 3] - y[:, 2],
             "joint_rate": y[:, nd + 3] - y[:, nd + 2],
             "joint_moment": _joint_moments(
+                p,
                 delta,
                 y[:, nd + 3] - y[:, nd + 2],
                 np.asarray(self.region, np.int64),
                 np.zeros(delta.size) if self.joint_memory is None else self.joint_memory,
-                p.joint_law,
-                p.joint_slip,
             )
             + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2])
             + self._holding_moments(),
@@ -173,13 +172,13 @@ class Trajectory:
     # ---------------------------------------------------------------- summary
     def _holding_moments(self) -> np.ndarray:
         """At the samples where friction holds the joint, the moment that holds it (the
-        constraint's, :func:`slenderflight.joints.stick.stuck_moment`; 0 elsewhere)."""
+        constraint's, :func:`slenderflight.integrate.hold.stuck_moment`; 0 elsewhere)."""
         p = self.model.arrays
         out = np.zeros(self.t.size)
-        if p.joint_slider != FRICTION:
+        if not law_of_joint(self.model.case.joint).hold_reported:
             return out
         burn = self.model.burn_time
-        for k in np.flatnonzero(modes_of(self.region) == 0):
+        for k in np.flatnonzero(_held(p, np.asarray(self.region, np.int64))):
             thrust_on = 1.0 if self.t[k] < burn else 0.0
             out[k] = stuck_moment(self.t[k], self.y[k], thrust_on, p, int(self.region[k]), 0.0)
         return out
@@ -233,7 +232,7 @@ class Trajectory:
             "final_pitch_deg": math.degrees(last[2]),
             "final_pitch_forward_deg": math.degrees(last[3]),
             "final_joint_angle_deg": math.degrees(last[3] - last[2]),
-            "final_joint_region": region_name(spring_of(int(self.region[-1]))),
+            "final_joint_region": law_of_joint(self.model.case.joint).outcome(int(self.region[-1])),
             "impact_speed_m_s": (
                 float(math.hypot(last[nd], last[nd + 1])) if self.status is Status.IMPACT else None
             ),
@@ -372,16 +371,33 @@ class Trajectory:
         }
 
 
+#: the time on each side of the joint law's home region, by ``JointLaw.side``
+_SIDES = {-1: "lower", 0: "slack", 1: "upper"}
+
+
 @njit(cache=True)
-def _joint_moments(delta, rate, regions, memory, law, slip):
-    """The spring's moment, the contact damping's and the slider's, in each sample's region
-    (a stuck joint's friction moment is the constraint's, not computed here: 0)."""
+def _joint_moments(p, delta, rate, regions, memory):
+    """The law's moment at each sample: its spring's from the deflection, its contact
+    damping's and its slider's in the sample's region (a held joint's holding moment is the
+    constraint's, not computed here: 0)."""
     out = np.empty(delta.size)
+    kind, table, params = p.joint_kind, p.joint_table, p.joint_params
     for i in range(delta.size):
-        spring = spring_of(regions[i])
-        out[i] = joint_moment(delta[i], law) + contact_moment(delta[i], rate[i], law, spring)
-        if has_slider(slip):
-            out[i] += slip_moment(delta[i], rate[i], slip, regions[i], memory[i])
+        spring = law_moment(kind, delta[i], rate[i], table, params, EXACT, memory[i])[0]
+        _, contact, slider = law_moment(
+            kind, delta[i], rate[i], table, params, regions[i], memory[i]
+        )
+        out[i] = spring + contact
+        out[i] += slider
+    return out
+
+
+@njit(cache=True)
+def _held(p, regions):
+    """Whether the joint law holds the joint at each sample."""
+    out = np.empty(regions.size, dtype=np.bool_)
+    for i in range(regions.size):
+        out[i] = law_held(p.joint_kind, regions[i], p.joint_params)
     return out
 
 

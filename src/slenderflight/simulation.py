@@ -44,9 +44,8 @@ from slenderflight.cost import warn_if_slow
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, reference
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
-from slenderflight.joints import boundaries, region_name, region_of, regions_of
-from slenderflight.joints.law import HYSTERESIS_STIFFNESS, YIELD, compose, has_slider, modes_of
-from slenderflight.joints.stick import initial_mode, inside_memory
+from slenderflight.joints import EXACT, boundaries
+from slenderflight.joints.registry import law_of_joint
 from slenderflight.results import Event, Status, Trajectory
 
 #: steps of a segment kernel between two pauses
@@ -156,11 +155,11 @@ def simulate(
     )
     if backend == "compiled" and rhs_function is not None:
         raise ValueError("rhs_function needs backend='scipy'")
-    slider = bool(has_slider(model.arrays.joint_slip))
-    if backend == "scipy" and slider:
+    law = law_of_joint(model.case.joint)
+    if backend == "scipy" and not law.scipy_ok:
         raise CaseError(
             f"solver.backend: the SciPy reference flies the piecewise-linear joint laws; "
-            f'joint.law = "{model.case.joint.law}" needs backend = "compiled"'
+            f'joint.law = "{law.name}" needs backend = "compiled"'
         )
     p = model.arrays
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
@@ -216,18 +215,16 @@ def simulate(
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
     memory = None
-    if slider:  # the mode is not a function of the state: held between the law's events
+    if law.stateful:  # the region is not a function of the state: held between events
         times = np.array([c[0] for c in run.law_changes])
         at = np.searchsorted(times, t_all, side="right") - 1
         regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
         memory = np.array([c[2] for c in run.law_changes])[at]
-        k_h, m_y = p.joint_slip[HYSTERESIS_STIFFNESS], p.joint_slip[YIELD]
-        if k_h > 0.0:  # yielding, the slider moves with the joint, its reach behind it
-            mode = modes_of(regions)
-            delta = y_all[:, 3] - y_all[:, 2] - p.joint_offset
-            memory = np.where(mode != 0, delta - mode * (m_y / k_h), memory)
+        delta = y_all[:, 3] - y_all[:, 2] - p.joint_offset
+        memory = law.memory_along(regions, memory, delta, p.joint_params)
     else:
-        regions = regions_of(*_deflection_and_rate(y_all, nd, p), p.joint_law)
+        delta, rate = _deflection_and_rate(y_all, nd, p)
+        regions = law.regions_of(delta, rate, p.joint_table, p.joint_params)
     return Trajectory(
         model=model,
         t=t_all,
@@ -346,6 +343,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
     ev_memory = np.empty(capacity)
     method = {"Radau": flight.RADAU, "DOP853": flight.DOP853}.get(opts.method, flight.AUTO)
     region_before = run.region  # the region the next recorded contact leaves
+    name = law_of_joint(model.case.joint).region_name
     n_seen = 0
     while not run.budget_spent(interrupted):
         (
@@ -404,10 +402,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
                 run.events.append(Event(te, "apogee"))
             elif kind == flight.EV_CONTACT:
                 entered = int(ev_region[i])
-                friction = model.case.joint.law == "friction"
-                detail = (
-                    f"{region_name(region_before, friction)} -> {region_name(entered, friction)}"
-                )
+                detail = f"{name(region_before)} -> {name(entered)}"
                 run.events.append(Event(te, "contact", detail, entered))
                 run.law_changes.append((te, entered, float(ev_memory[i])))
                 region_before = entered
@@ -450,7 +445,7 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
     burn, t_max = model.burn_time, opts.max_time
     while not run.budget_spent(interrupted):
         t_bound = burn if (run.thrust_on and burn < t_max) else t_max
-        watch = boundaries(run.region, model.arrays.joint_law)
+        watch = boundaries(run.region, model.arrays.joint_table)
         try:
             seg = segment(
                 model,
@@ -500,7 +495,8 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
             return
         if seg.event >= FIRST_BOUNDARY:
             new_region = watch[seg.event - FIRST_BOUNDARY][2]
-            detail = f"{region_name(run.region)} -> {region_name(new_region)}"
+            name = law_of_joint(model.case.joint).region_name
+            detail = f"{name(run.region)} -> {name(new_region)}"
             run.events.append(Event(run.t, "contact", detail, new_region))
             run.region = new_region
             run.first_step = flight.restart_step(t_bound - run.t)
@@ -565,27 +561,14 @@ def _deflection_and_rate(y: np.ndarray, nd: int, p):
 
 
 def _region(y: np.ndarray, nd: int, p) -> int:
-    return region_of(*_deflection_and_rate(y, nd, p), p.joint_law)
+    """The law's region of a state from the state alone (burn-out with the SciPy
+    reference, whose laws keep nothing through a restart)."""
+    return int(flight.joint_region(y, p, EXACT))
 
 
 def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
-    """The joint law's region and memory at the start: the spring's region of the state;
-    friction's mode from the rate (at rest: held unless the moment needed exceeds the static
-    one); a hysteretic element elastic, its slider where the initial deflection leaves it
-    within its reach ``M_y / k_h``."""
-    p = model.arrays
-    spring = _region(y, model.layout.n_dof, p)
-    if not has_slider(p.joint_slip):
-        return spring, 0.0
-    memory = 0.0
-    k_h, m_y = p.joint_slip[HYSTERESIS_STIFFNESS], p.joint_slip[YIELD]
-    if k_h > 0.0:
-        delta = y[3] - y[2] - p.joint_offset
-        reach = m_y / k_h
-        # beyond its reach: the slider where it leaves the element just inside its yield
-        # level, as after a yield (joints.stick.inside_memory)
-        if abs(delta) > reach:
-            memory = float(inside_memory(delta, 1 if delta > 0 else -1, p.joint_slip))
+    """The joint law's region and memory at the start (its ``initial``, from the region of
+    the state and the moment that would hold the joint there)."""
     thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
-    mode = initial_mode(0.0, y, thrust_on, p, spring, memory)
-    return int(compose(spring, mode)), float(memory)
+    region, memory = flight.initial_region(np.asarray(y, dtype=float), model.arrays, thrust_on)
+    return int(region), float(memory)

@@ -19,9 +19,9 @@ import numpy as np
 
 import slenderflight as sf
 from slenderflight.dynamics import mass_matrix_and_forces, mechanical_energy, rhs
+from slenderflight.integrate.hold import stuck_moment
 from slenderflight.joints.law import EXACT, compose
 from slenderflight.joints.piecewise import law_of, law_states
-from slenderflight.joints.stick import stuck_moment
 from slenderflight.paper_case import paper_case_dict
 from slenderflight.simulation import initial_state
 

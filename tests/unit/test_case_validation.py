@@ -321,8 +321,9 @@ def test_non_finite_model_names_the_fields(monkeypatch):
     with pytest.raises(sf.CaseError) as info:
         assembly.check_finite(model.case, broken)
     assert "sections.0.bending_stiffness: section 1: modal_stiff is not finite" in str(info.value)
-    with pytest.raises(sf.CaseError, match="joint: joint_law"):
-        assembly.check_finite(model.case, model.arrays._replace(joint_law=np.full((7, 3), np.nan)))
+    bad = model.arrays._replace(joint_table=np.full((7, 3), np.nan))
+    with pytest.raises(sf.CaseError, match="joint: joint_table"):
+        assembly.check_finite(model.case, bad)
     assembly.check_finite(model.case, model.arrays)  # the real model is finite
 
     def fail(section):

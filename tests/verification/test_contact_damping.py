@@ -14,9 +14,9 @@ import pytest
 import scipy.integrate
 
 import slenderflight as sf
-from slenderflight.assembly import joint_inertia, restitution_damping
+from slenderflight.assembly import joint_inertia
 from slenderflight.dynamics import mechanical_energy
-from slenderflight.joints.piecewise import tangent
+from slenderflight.joints.piecewise import restitution_damping, tangent
 
 from conftest import case_dict, kicked
 
@@ -59,7 +59,7 @@ def test_a_single_impact_returns_e_times_the_approach_rate(e):
     assert ratio == pytest.approx(e, abs=1e-5)
     # the dashpot is the one a restitution e gives on the vehicle's joint inertia
     inertia = joint_inertia(model.arrays)
-    assert tangent(model.arrays.joint_law, 1)[1] == pytest.approx(
+    assert tangent(model.arrays.joint_table, 1)[1] == pytest.approx(
         restitution_damping(e, 6.0e5, inertia), rel=1e-15
     )
 

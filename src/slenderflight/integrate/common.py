@@ -23,8 +23,8 @@ from slenderflight.atmosphere import wind_at
 from slenderflight.dynamics import rhs
 from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY
 from slenderflight.integrate.dop853_tables import INTERPOLATOR_POWER
+from slenderflight.integrate.hold import stuck_moment
 from slenderflight.joints.law import DEFLECTION, RATE
-from slenderflight.joints.stick import stuck_moment
 
 DOP853_DENSE = 0  # 7th-order DOP853 extension, coefficients (7, n)
 COLLOCATION = 1  # Radau IIA collocation cubic, coefficients (3, n)

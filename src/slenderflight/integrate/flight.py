@@ -7,7 +7,7 @@ method's segment kernel (:func:`slenderflight.integrate.dop853.integrate_segment
 :func:`fly` does what a restart needs:
 
 * a joint boundary crossed: the event is recorded with the region entered, the region's
-  boundaries are asked of the joint law (:func:`slenderflight.joints.watch_into`), and the
+  boundaries are asked of the joint law (its ``watch``), and the
   integration restarts there with a short first step;
 * burn-out (a fixed time that ends a segment): the thrust is switched off, the region is
   taken from the state, and the integration restarts;
@@ -34,18 +34,16 @@ from numba import njit
 
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, radau
 from slenderflight.integrate.common import MAX_APOGEES
-from slenderflight.joints.law import (
-    DECIDE,
-    RATE,
-    STICK,
-    compose,
-    mode_of,
-    region_of,
-    spring_of,
-    stuck,
-    watch_into,
+from slenderflight.integrate.hold import held, stuck_moment
+from slenderflight.joints.interface import MAX_EVENTS_PER_JOINT
+from slenderflight.joints.law import DECIDE, EXACT, STICK
+from slenderflight.joints.registry import (
+    law_decide,
+    law_held,
+    law_initial,
+    law_region,
+    law_watch,
 )
-from slenderflight.joints.stick import decide, held
 
 # methods; AUTO flies DOP853 and goes over to Radau for the rest of a segment where DOP853's
 # step is held by stability (its stiffness test), back to DOP853 at the next restart
@@ -77,13 +75,24 @@ def restart_step(span):
 
 @njit(cache=True)
 def joint_region(y, p, region):
-    """The spring's region of state ``y`` (deflection from the neutral angle and its rate),
-    with ``region``'s slider mode (the slider keeps its mode through a restart)."""
+    """The joint law's region of state ``y`` (deflection from the neutral angle and its
+    rate), keeping what the law keeps through a restart from ``region`` (a slider's mode)."""
     nd = y.size // 2
-    spring = region_of(y[3] - y[2] - p.joint_offset, y[nd + 3] - y[nd + 2], p.joint_law)
-    if stuck(region, p.joint_slip):  # held: its deflection, and so its spring, are fixed
-        return region
-    return compose(spring, mode_of(region))
+    delta = y[3] - y[2] - p.joint_offset
+    rate = y[nd + 3] - y[nd + 2]
+    return law_region(p.joint_kind, delta, rate, p.joint_table, p.joint_params, region)
+
+
+@njit(cache=True)
+def initial_region(y, p, thrust_on):
+    """The joint law's region and memory at the flight's start: its ``initial`` from the
+    region of the state and the moment that would hold the joint there."""
+    nd = y.size // 2
+    spring = joint_region(y, p, EXACT)
+    hold = stuck_moment(0.0, y, thrust_on, p, spring, 0.0)
+    delta = y[3] - y[2] - p.joint_offset
+    rate = y[nd + 3] - y[nd + 2]
+    return law_initial(p.joint_kind, delta, rate, hold, p.joint_table, p.joint_params, spring)
 
 
 @njit(cache=True)
@@ -163,10 +172,11 @@ def fly(
     in the segment so far, Radau flies the rest of the segment (IMPLICIT), else DOP853 does,
     without the test (EXPLICIT_ONLY). Every restart (a contact, burn-out) starts afresh.
 
-    A slider's event whose next region is decided there (a rate's zero, a stuck joint's
-    break-away) asks :func:`slenderflight.joints.stick.decide`; entering the stuck mode,
-    the joint's rate is set to zero by the constraint's impulse
-    (:func:`slenderflight.joints.stick.held`). Every event records the law's memory in
+    An event whose next region is decided there (a rate's zero, a stuck joint's
+    break-away) asks the law's ``decide`` with the moment that would hold the joint
+    (:func:`slenderflight.integrate.hold.stuck_moment`); entering a held region, the
+    joint's rate is set to zero by the constraint's impulse
+    (:func:`slenderflight.integrate.hold.held`). Every event records the law's memory in
     ``ev_memory``.
 
     Returns ``(code, t, y, thrust_on, region, memory, n_switches, first_step, k_sample,
@@ -176,12 +186,13 @@ def fly(
     this call handed to Radau after a trial.
     """
     offset = p.joint_offset
-    law = p.joint_law
-    slip = p.joint_slip
-    levels = np.empty(4)
-    directions = np.empty(4)
-    kinds = np.empty(4, dtype=np.int64)
-    nexts = np.empty(4, dtype=np.int64)
+    kind_law = p.joint_kind
+    table = p.joint_table
+    params = p.joint_params
+    levels = np.empty(MAX_EVENTS_PER_JOINT)
+    directions = np.empty(MAX_EVENTS_PER_JOINT)
+    kinds = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
+    nexts = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
     n_rhs = 0
     n_implicit = 0
     if mode == TRIAL:  # a trial is not resumed: the segment starts afresh
@@ -201,7 +212,9 @@ def fly(
             break
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
         watched_region = region
-        n_watch = watch_into(region, law, slip, memory, levels, directions, kinds, nexts)
+        n_watch = law_watch(
+            kind_law, region, table, params, memory, levels, directions, kinds, nexts
+        )
         watched = np.empty((2, n_watch))
         for b in range(n_watch):
             watched[0, b] = levels[b]
@@ -284,15 +297,22 @@ def fly(
             if event >= FIRST_BOUNDARY:
                 b = event - FIRST_BOUNDARY
                 region = nexts[b]
-                if region == DECIDE:  # a slider's event: its law decides
-                    region, memory = decide(kinds[b], watched_region, t, y, thrust_on, p, memory)
-                    if kinds[b] == RATE and region == watched_region:
-                        # told to go on the way it was slipping where its rate is zero: a
-                        # tangency (a slide of zero length), so it holds
-                        region = compose(spring_of(region), 0)
-                if stuck(region, slip):
+                if region == DECIDE:  # the law decides, knowing the moment that would hold it
+                    hold = stuck_moment(t, y, thrust_on, p, watched_region, memory)
+                    region, memory = law_decide(
+                        kind_law,
+                        kinds[b],
+                        watched_region,
+                        y[3] - y[2] - offset,
+                        hold,
+                        table,
+                        params,
+                        memory,
+                    )
+                caught = law_held(kind_law, region, params)
+                if caught:
                     y = held(t, y, thrust_on, p, region, memory)
-                if kinds[b] == STICK or stuck(region, slip):
+                if kinds[b] == STICK or caught:
                     # held, or breaking away from held: the relative rate is exactly zero
                     # (no round-off of the wrong sign for the slide's rate event to see)
                     nd = y.size // 2

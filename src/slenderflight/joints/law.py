@@ -63,8 +63,6 @@ MODE_STRIDE = 64
 DEFLECTION, RATE, STICK = 0, 1, 2
 #: ``nexts`` entry of an event whose next region is decided at the event
 DECIDE = -(1 << 30)
-#: ``ModelArrays.joint_slider``: no slider, friction, a hysteretic element
-NO_SLIDER, FRICTION, HYSTERESIS = 0.0, 1.0, 2.0
 
 
 @njit(cache=True)
@@ -303,3 +301,114 @@ def region_name(region: int, friction: bool = False) -> str:
     if mode:
         return f"{name}, slipping {'+' if mode > 0 else '-'}"
     return f"{name}, stuck" if friction else name
+
+
+# ---------------------------------------------------------------------------------------
+# The table-and-slider family's functions of the compiled law interface
+# (:mod:`slenderflight.joints.interface`): the freeplay, piecewise-linear, friction and
+# hysteresis laws are this one compiled law with different tables and slider arrays.
+# ---------------------------------------------------------------------------------------
+@njit(cache=True, inline="always")
+def table_moment(delta, rate, table, params, region, memory):
+    """``(spring, contact, slider)`` moments [N m] in ``region``'s law (see the interface)."""
+    spring = region
+    if region != EXACT and has_slider(params):
+        spring = spring_of(region)
+    m_spring, m_contact = spring_and_contact(delta, rate, table, spring)
+    m_slider = 0.0 * rate
+    if has_slider(params):
+        m_slider = slip_moment(delta, rate, params, region, memory)
+    return m_spring, m_contact, m_slider
+
+
+@njit(cache=True)
+def table_energy(delta, table, params, memory):
+    """The spring's strain energy [J] (the slider's is not stored energy: friction has
+    none, and the hysteretic element's elastic part is left out, as it always was)."""
+    return joint_energy(delta, table)
+
+
+@njit(cache=True)
+def table_held(region, params):
+    """Friction holding the joint."""
+    return stuck(region, params)
+
+
+@njit(cache=True)
+def table_free_region(region, params):
+    """The region whose forces the holding moment is computed from: the spring's, the
+    slider stuck (its moment then 0)."""
+    return compose(spring_of(region), 0)
+
+
+@njit(cache=True)
+def table_region(delta, rate, table, params, region):
+    """The region of a state: the spring's from the deflection and its rate, with
+    ``region``'s slider mode (a slider keeps its mode through a restart; a held joint keeps
+    its region). ``EXACT``: the spring's region alone."""
+    if region != EXACT and stuck(region, params):
+        return region
+    spring = region_of(delta, rate, table)
+    if region == EXACT:
+        return spring
+    return compose(spring, mode_of(region))
+
+
+@njit(cache=True)
+def table_decide(kind, region, delta, hold, table, params, memory):
+    """The region and memory entered at a slider's event of kind ``kind`` from ``region``
+    (RATE: the rate reached zero; STICK: the held joint's moment ``hold`` reached the
+    static one). Friction holds at a rate's zero if ``|hold| <= M_s``, else slips in the
+    direction of ``hold``; told to go on the way it was slipping, it holds (a tangency: a
+    slide of zero length). The hysteretic element stops yielding: elastic again from its
+    slider's new position (:func:`inside_memory`)."""
+    spring = spring_of(region)
+    if params[KINETIC] > 0.0:
+        if kind == RATE and abs(hold) <= params[STATIC]:
+            out = compose(spring, 0)
+        else:
+            out = compose(spring, 1 if hold > 0.0 else -1)
+        if kind == RATE and out == region:
+            out = compose(spring, 0)
+        return out, memory
+    return compose(spring, 0), inside_memory(delta, mode_of(region), params)
+
+
+@njit(cache=True)
+def inside_memory(delta, mode, slip):
+    """The slider's position that leaves the hysteretic element at ``delta`` just inside
+    its yield level on side ``mode``: ``delta - mode M_y / k_h`` moved by 1e-12 of the reach,
+    and by whole floating-point steps until the level ``s + mode M_y / k_h`` (as the watched
+    event computes it) lies strictly beyond ``delta`` (so that the restart does not count it
+    as crossed at once when the rate is exactly zero there)."""
+    reach = slip[YIELD] / slip[HYSTERESIS_STIFFNESS]
+    memory = delta - mode * reach * (1.0 - 1e-12)
+    if mode > 0:
+        while memory + reach <= delta:
+            memory = np.nextafter(memory, np.inf)
+    else:
+        while memory - reach >= delta:
+            memory = np.nextafter(memory, -np.inf)
+    return memory
+
+
+@njit(cache=True)
+def table_initial(delta, rate, hold, table, params, spring):
+    """The region and memory at the flight's start from the spring's region ``spring``:
+    friction slips with the joint's rate, or, at rest, holds unless the moment ``hold``
+    needed exceeds the static one; a hysteretic element starts elastic, its slider where
+    the deflection leaves it within its reach ``M_y / k_h``."""
+    if params[KINETIC] > 0.0:
+        if rate > 0.0:
+            return compose(spring, 1), 0.0
+        if rate < 0.0:
+            return compose(spring, -1), 0.0
+        if abs(hold) <= params[STATIC]:
+            return compose(spring, 0), 0.0
+        return compose(spring, 1 if hold > 0.0 else -1), 0.0
+    memory = 0.0
+    if params[HYSTERESIS_STIFFNESS] > 0.0:
+        reach = params[YIELD] / params[HYSTERESIS_STIFFNESS]
+        if abs(delta) > reach:
+            memory = inside_memory(delta, 1 if delta > 0 else -1, params)
+    return spring, memory

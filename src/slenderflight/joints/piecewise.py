@@ -214,3 +214,136 @@ def law_states(joint) -> dict[str, int]:
             states[f"{name}, yielding"] = compose(code, 1)
         return states
     return spring
+
+
+def restitution_damping(e: float, stiffness: float, inertia: float) -> float:
+    """The contact dashpot that gives one contact of a spring ``stiffness`` on ``inertia`` the
+    coefficient of restitution ``e`` (a linear spring-dashpot, its contact ending where it
+    began): ``e = exp(-zeta pi / sqrt(1 - zeta^2))``, ``c = 2 zeta sqrt(K I)``."""
+    if e >= 1.0:
+        return 0.0
+    log_e = math.log(e)
+    zeta = -log_e / math.sqrt(math.pi**2 + log_e**2)
+    return 2.0 * zeta * math.sqrt(stiffness * inertia)
+
+
+# ---------------------------------------------------------------------------------------
+# The Python part of the table-and-slider family's interface (joints.interface)
+# ---------------------------------------------------------------------------------------
+def pack(joint, inertia) -> tuple[np.ndarray, np.ndarray]:
+    """The law table and the slider array of a validated joint; a restitution below 1 sets
+    each stop's contact dashpot from the vehicle's ``inertia()`` about the joint."""
+    law = law_of(joint)
+    if joint.restitution < 1.0:
+        about = inertia()
+        law = law.with_contact_damping(
+            [restitution_damping(joint.restitution, k, about) for k in law.stiffnesses]
+        )
+    return law.table(), np.array(joint.slider, dtype=float)
+
+
+def table_tangent(table: np.ndarray, params: np.ndarray, region: int) -> tuple[float, float]:
+    """``(stiffness, dashpot)`` of ``region``: its spring's slope and contact dashpot, and
+    a hysteretic element's stiffness while it is elastic."""
+    from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of
+
+    k, dashpot = tangent(table, int(spring_of(region)))
+    if params[HYSTERESIS_STIFFNESS] > 0.0 and mode_of(region) == 0:
+        k += float(params[HYSTERESIS_STIFFNESS])
+    return k, dashpot
+
+
+def table_default_region(table: np.ndarray, params: np.ndarray) -> int:
+    return default_region(table)
+
+
+def side(region: int) -> int:
+    """-1, 0 or +1: the stop below the home region (and the stages beyond it), the home
+    region, the stop above (a slider's mode left out)."""
+    from slenderflight.joints.law import spring_of
+
+    return max(-1, min(1, int(spring_of(region))))
+
+
+def outcome(region: int) -> str:
+    """The spring's region's name (the slider's mode left out): 'slack', 'upper2' ..."""
+    from slenderflight.joints.law import spring_of
+
+    return region_name(int(spring_of(region)))
+
+
+def breakpoints(table: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """The spring's breakpoints [rad of deflection]."""
+    return np.array(table[BREAKS, :-1])
+
+
+def stiffness_source(joint, region: int) -> str:
+    """The case fields that set the joint's stiffness in ``region``: its spring's slope
+    there and a hysteretic element's while elastic (those not 0)."""
+    from slenderflight.joints.law import mode_of, spring_of
+
+    code = int(spring_of(region))
+    law = law_of(joint)
+    fields = []
+    if law.stiffnesses[code + law.home] > 0.0:
+        if joint.law == "piecewise-linear":
+            fields.append(f"joint.stiffnesses[{code + law.home}]")
+        elif code == 0 and joint.freeplay_total_deg > 0.0:
+            fields.append("joint.inner_stiffness")
+        else:
+            fields.append("joint.stiffness")
+    if joint.law == "hysteresis" and mode_of(region) == 0:
+        fields.append("joint.hysteresis_stiffness")
+    return " + ".join(fields) or "joint"
+
+
+def table_regions_of(delta, rate, table: np.ndarray, params: np.ndarray) -> np.ndarray:
+    from slenderflight.joints.law import regions_of
+
+    return regions_of(delta, rate, table)
+
+
+def same_memory(regions, memory, delta, params) -> np.ndarray:
+    """The memory at each sample: the one at the law's last event."""
+    return memory
+
+
+def yield_memory(regions, memory, delta, params) -> np.ndarray:
+    """The hysteretic element's slider at each sample: while yielding it moves with the
+    joint, its reach behind it; elastic, where the last event left it."""
+    from slenderflight.joints.law import HYSTERESIS_STIFFNESS, YIELD, modes_of
+
+    mode = modes_of(regions)
+    reach = params[YIELD] / params[HYSTERESIS_STIFFNESS]
+    return np.where(mode != 0, delta - mode * reach, memory)
+
+
+def table_law(name: str, **flags):
+    """The interface object of a law of the table-and-slider family."""
+    from slenderflight.joints import law as compiled
+    from slenderflight.joints.interface import JointLaw
+
+    friction = name == "friction"
+    return JointLaw(
+        name=name,
+        moment=compiled.table_moment,
+        energy=compiled.table_energy,
+        watch=compiled.watch_into,
+        decide=compiled.table_decide,
+        held=compiled.table_held,
+        free_region=compiled.table_free_region,
+        region=compiled.table_region,
+        initial=compiled.table_initial,
+        pack=pack,
+        states=law_states,
+        tangent=table_tangent,
+        default_region=table_default_region,
+        region_name=lambda code: region_name(code, friction),
+        outcome=outcome,
+        side=side,
+        breakpoints=breakpoints,
+        stiffness_source=stiffness_source,
+        regions_of=table_regions_of,
+        memory_along=yield_memory if name == "hysteresis" else same_memory,
+        **flags,
+    )
