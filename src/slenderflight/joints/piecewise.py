@@ -13,16 +13,26 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from slenderflight.joints import law as compiled
+from slenderflight.joints.interface import JointLaw
 from slenderflight.joints.law import (
     BREAKS,
     DASHPOT,
     E_REF,
     HUNT,
+    HYSTERESIS_STIFFNESS,
     M_REF,
     N_ROWS,
     SLOPE,
     X_REF,
+    YIELD,
+    compose,
+    joint_moment,
+    mode_of,
+    modes_of,
     region_name,
+    regions_of,
+    spring_of,
 )
 
 #: contact damping kinds
@@ -133,7 +143,6 @@ class PiecewiseLinear:
 
     def moment(self, delta) -> np.ndarray:
         """``M(delta)`` [N m] over an array (Python; plots and tests)."""
-        from slenderflight.joints.law import joint_moment
 
         table = self.table()
         return np.array([joint_moment(float(d), table) for d in np.ravel(delta)]).reshape(
@@ -201,7 +210,6 @@ def law_states(joint) -> dict[str, int]:
     one "stuck" (friction: the joint held, theta2 moving with theta1), or each "elastic"
     (the hysteretic element's stiffness added) and "yielding" (hysteresis). Names map to
     region codes (:func:`slenderflight.joints.law.compose`)."""
-    from slenderflight.joints.law import compose
 
     spring = law_of(joint).tangent_states()
     if joint.law == "friction":
@@ -245,7 +253,6 @@ def pack(joint, inertia) -> tuple[np.ndarray, np.ndarray]:
 def table_tangent(table: np.ndarray, params: np.ndarray, region: int) -> tuple[float, float]:
     """``(stiffness, dashpot)`` of ``region``: its spring's slope and contact dashpot, and
     a hysteretic element's stiffness while it is elastic."""
-    from slenderflight.joints.law import HYSTERESIS_STIFFNESS, mode_of, spring_of
 
     k, dashpot = tangent(table, int(spring_of(region)))
     if params[HYSTERESIS_STIFFNESS] > 0.0 and mode_of(region) == 0:
@@ -260,14 +267,12 @@ def table_default_region(table: np.ndarray, params: np.ndarray) -> int:
 def side(region: int) -> int:
     """-1, 0 or +1: the stop below the home region (and the stages beyond it), the home
     region, the stop above (a slider's mode left out)."""
-    from slenderflight.joints.law import spring_of
 
     return max(-1, min(1, int(spring_of(region))))
 
 
 def outcome(region: int) -> str:
     """The spring's region's name (the slider's mode left out): 'slack', 'upper2' ..."""
-    from slenderflight.joints.law import spring_of
 
     return region_name(int(spring_of(region)))
 
@@ -280,7 +285,6 @@ def breakpoints(table: np.ndarray, params: np.ndarray) -> np.ndarray:
 def stiffness_source(joint, region: int) -> str:
     """The case fields that set the joint's stiffness in ``region``: its spring's slope
     there and a hysteretic element's while elastic (those not 0)."""
-    from slenderflight.joints.law import mode_of, spring_of
 
     code = int(spring_of(region))
     law = law_of(joint)
@@ -298,7 +302,6 @@ def stiffness_source(joint, region: int) -> str:
 
 
 def table_regions_of(delta, rate, table: np.ndarray, params: np.ndarray) -> np.ndarray:
-    from slenderflight.joints.law import regions_of
 
     return regions_of(delta, rate, table)
 
@@ -311,7 +314,6 @@ def same_memory(regions, memory, delta, params) -> np.ndarray:
 def yield_memory(regions, memory, delta, params) -> np.ndarray:
     """The hysteretic element's slider at each sample: while yielding it moves with the
     joint, its reach behind it; elastic, where the last event left it."""
-    from slenderflight.joints.law import HYSTERESIS_STIFFNESS, YIELD, modes_of
 
     mode = modes_of(regions)
     reach = params[YIELD] / params[HYSTERESIS_STIFFNESS]
@@ -320,9 +322,6 @@ def yield_memory(regions, memory, delta, params) -> np.ndarray:
 
 def table_law(name: str, **flags):
     """The interface object of a law of the table-and-slider family."""
-    from slenderflight.joints import law as compiled
-    from slenderflight.joints.interface import JointLaw
-
     friction = name == "friction"
     return JointLaw(
         name=name,
