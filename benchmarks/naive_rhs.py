@@ -101,8 +101,8 @@ def naive_rhs(t, y, thrust_on, p):
         speed = math.hypot(vx, vy)
         f[0] -= qs * cd * speed * vx
         f[1] -= qs * cd * speed * vy
-    m_joint = _joint_moment(q[3] - q[2] - p.joint_offset, p.joint_table)
-    m_joint += p.joint_damping * (qd[3] - qd[2])
+    m_joint = _joint_moment(q[3] - q[2] - p.joint_offsets[0], p.joint_tables[0])
+    m_joint += p.joint_dampings[0] * (qd[3] - qd[2])
     f[2] += m_joint
     f[3] -= m_joint
     if thrust_on > 0.0:

@@ -44,7 +44,8 @@ from slenderflight.modes import SectionModes, section_modes
 from slenderflight.propulsion import running_impulse
 from slenderflight.state import StateLayout
 
-#: Side of each section relative to the joint: aft section at -x, forward section at +x.
+#: Side of each section relative to its clamp: the aft section at -x (clamped at its
+#: forward end, at the reference point), every other section at +x (clamped at its aft end).
 SECTION_SIDE = (-1.0, 1.0)
 #: Section whose free end carries the thrust (the tail of the aft section).
 THRUST_SECTION = 0
@@ -55,12 +56,14 @@ _GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 class ModelArrays(NamedTuple):
     """Flat numeric description of a vehicle, read by the compiled dynamics.
 
-    Per-section arrays have a leading axis of length 2 (aft, forward); modal arrays are padded
-    to ``n_max`` modes, of which the first ``n_modes[j]`` are used.
+    Per-section arrays have a leading axis of length N (the sections, tail to nose); modal
+    arrays are padded to ``n_max`` modes, of which the first ``n_modes[j]`` are used.
+    Per-joint arrays have a leading axis of length N - 1 (joint k joins sections k and
+    k + 1); the laws' tables and parameters are zero-padded to the largest.
     """
 
-    n_modes: np.ndarray  # (2,) int64
-    side: np.ndarray  # (2,) -1 aft, +1 forward
+    n_modes: np.ndarray  # (N,) int64
+    side: np.ndarray  # (N,) -1 the aft section, +1 the others
     length: np.ndarray
     mass: np.ndarray
     first_moment: np.ndarray
@@ -99,11 +102,11 @@ class ModelArrays(NamedTuple):
     strips: np.ndarray  # (2, 2, s) strips for the gust loads: [0] x [m], [1] weight x lift
     strip_phi: np.ndarray  # (2, n_max, s) mode shapes there
     aero_on: float
-    joint_kind: int  # the joint law's id (joints.registry)
-    joint_table: np.ndarray  # (rows, columns) the law's table (its module's pack)
-    joint_params: np.ndarray  # (entries,) the law's parameters (its module's pack)
-    joint_offset: float
-    joint_damping: float
+    joint_kinds: np.ndarray  # (J,) int64 each joint law's id (joints.registry)
+    joint_tables: np.ndarray  # (J, rows, columns) each law's table (its module's pack)
+    joint_parameters: np.ndarray  # (J, entries) each law's parameters (its module's pack)
+    joint_offsets: np.ndarray  # (J,) each joint's neutral angle [rad]
+    joint_dampings: np.ndarray  # (J,) each joint's viscous damping [N m s/rad]
     thrust_table: np.ndarray  # (3, k) the thrust curve: time [s], force [N], impulse [N s]
     total_impulse: float
     prop_on: float  # 1 with a propellant that burns off
@@ -122,6 +125,18 @@ class ModelArrays(NamedTuple):
     law_token: tuple
 
     # the packed arrays by name, for Python code (the compiled dynamics index them)
+    @property
+    def n_sections(self) -> int:
+        return int(self.n_modes.size)
+
+    @property
+    def n_joints(self) -> int:
+        return int(self.n_modes.size) - 1
+
+    def joint_law(self, k: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """``(kind, table, parameters)`` of joint ``k``'s law."""
+        return int(self.joint_kinds[k]), self.joint_tables[k], self.joint_parameters[k]
+
     @property
     def thrust_time(self) -> np.ndarray:
         return self.thrust_table[0]
@@ -156,7 +171,7 @@ class Model:
     """An assembled vehicle: the validated case, its modes, layout and numeric arrays."""
 
     case: Case
-    modes: tuple[SectionModes, SectionModes]
+    modes: tuple[SectionModes, ...]
     layout: StateLayout
     arrays: ModelArrays
 
@@ -335,8 +350,25 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
     ``sections``, a dictionary the caller keeps, caches each section's modes and integrals
     by the section's inputs (its JSON), so that flights that change no section (a study over
     initial conditions, thrust or the joint) solve the modes once."""
+    return assemble_chain(case, tuple(case.sections), (case.joint,), sections)
+
+
+def assemble_chain(
+    case: Case,
+    chain: tuple[Section, ...],
+    joints: tuple,
+    sections: MutableMapping | None = None,
+) -> Model:
+    """:func:`assemble` of the chain of sections ``chain`` (tail to nose, N >= 1) joined by
+    ``joints`` (N - 1 validated joints' fields, joint k between sections k and k + 1), with
+    everything else from ``case``. The case schema holds two sections and one joint; this
+    is the assembly of any chain (docs/design/chains.md), used for two sections by
+    :func:`assemble`."""
+    n_sec = len(chain)
+    if n_sec < 1 or len(joints) != n_sec - 1:
+        raise ValueError(f"a chain of {n_sec} sections needs {n_sec - 1} joints")
     modes, ints = [], []
-    for j, section in enumerate(case.sections):
+    for j, section in enumerate(chain):
         key = section.model_dump_json() if sections is not None else None
         if key is not None and key in sections:
             m, i = sections[key]
@@ -352,18 +384,18 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         if key is not None:
             sections[key] = (modes[-1], ints[-1])
     modes = tuple(modes)
-    layout = StateLayout(tuple(s.n_modes for s in case.sections))
+    layout = StateLayout(tuple(s.n_modes for s in chain))
     n_max = max(1, *layout.n_modes)
 
     def vec(get) -> np.ndarray:
-        out = np.zeros((2, n_max))
+        out = np.zeros((n_sec, n_max))
         for j, item in enumerate(ints):
             v = np.asarray(get(item, j), float)
             out[j, : v.size] = v
         return out
 
     def mat(get) -> np.ndarray:
-        out = np.zeros((2, n_max, n_max))
+        out = np.zeros((n_sec, n_max, n_max))
         for j, item in enumerate(ints):
             v = np.asarray(get(item, j), float)
             out[j, : v.shape[0], : v.shape[1]] = v
@@ -380,7 +412,7 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         return evaluate(np.array([m.length]))[:, 0]
 
     def damping(item: SectionIntegrals, j: int) -> np.ndarray:
-        zeta = case.sections[j].modal_damping_ratio
+        zeta = chain[j].modal_damping_ratio
         diag = np.diag(item.modal_mass)
         return np.diag(2.0 * zeta * modes[j].frequencies * diag)
 
@@ -393,41 +425,43 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         drag_mach = np.array(aero.drag_mach.mach)
         drag_cd = np.array([aero.drag_mach.cd], dtype=float)
     if aero.lift_mach_scale is None:
-        lift_mach, lift_scale = np.array([0.0]), np.ones((2, 1))
+        lift_mach, lift_scale = np.array([0.0]), np.ones((n_sec, 1))
+    elif n_sec != 2:
+        raise CaseError("aerodynamics.lift_mach_scale: its factors are of two sections")
     else:
         scale = aero.lift_mach_scale
         lift_mach = np.array(scale.mach)
         lift_scale = np.array([scale.aft, scale.forward], dtype=float)
     thrust = case.thrust
     thrust_time, thrust_curve = thrust.table()
-    grain = [propellant_integrals(case.sections[0], modes[0], case.propellant)]
-    grain.append(propellant_integrals(case.sections[1], modes[1], None))
+    grain = [propellant_integrals(chain[0], modes[0], case.propellant)]
+    grain += [propellant_integrals(chain[j], modes[j], None) for j in range(1, n_sec)]
 
     def grain_vec(name: str) -> np.ndarray:
-        out = np.zeros((2, n_max))
+        out = np.zeros((n_sec, n_max))
         for j, item in enumerate(grain):
             v = getattr(item, name)
             out[j, : v.size] = v
         return out
 
-    flow_rows, flow_d = gas_flow_integrals(case.sections[0], modes[0], case.propellant, n_max)
-    grain_mass = np.zeros((2, n_max, n_max))
+    flow_rows, flow_d = gas_flow_integrals(chain[0], modes[0], case.propellant, n_max)
+    grain_mass = np.zeros((n_sec, n_max, n_max))
     for j, item in enumerate(grain):
         grain_mass[j, : item.modal_mass.shape[0], : item.modal_mass.shape[1]] = item.modal_mass
     gusts = case.gusts or []
-    strips = [gust_strips(sec, m, n_max) for sec, m in zip(case.sections, modes, strict=True)]
+    strips = [gust_strips(sec, m, n_max) for sec, m in zip(chain, modes, strict=True)]
     n_strip = max(len(x) for x, _, _ in strips)
 
     def strip_array(k: int) -> np.ndarray:
-        out = np.zeros((2, n_max, n_strip) if k == 2 else (2, n_strip))
+        out = np.zeros((n_sec, n_max, n_strip) if k == 2 else (n_sec, n_strip))
         for j, item in enumerate(strips):
             out[j, ..., : item[k].shape[-1]] = item[k]
         return out
 
     arrays = ModelArrays(
         n_modes=np.array(layout.n_modes, dtype=np.int64),
-        side=np.array(SECTION_SIDE),
-        length=np.array([s.length for s in case.sections]),
+        side=np.array([SECTION_SIDE[0]] + [SECTION_SIDE[1]] * (n_sec - 1)),
+        length=np.array([s.length for s in chain]),
         mass=scalars("mass"),
         first_moment=scalars("first_moment"),
         second_moment=scalars("second_moment"),
@@ -478,12 +512,12 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         strips=np.stack([strip_array(0), strip_array(1)]),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
-        # the joint's law is packed below (a restitution needs the vehicle's inertia)
-        joint_kind=registry.LINEAR,
-        joint_table=np.zeros((7, 1)),
-        joint_params=np.zeros(4),
-        joint_offset=case.joint.offset_rad,
-        joint_damping=float(case.joint.damping),
+        # the joints' laws are packed below (a restitution needs the vehicle's inertia)
+        joint_kinds=np.full(n_sec - 1, registry.LINEAR, dtype=np.int64),
+        joint_tables=np.zeros((n_sec - 1, 1, 1)),
+        joint_parameters=np.zeros((n_sec - 1, 1)),
+        joint_offsets=np.array([j.offset_rad for j in joints], dtype=float),
+        joint_dampings=np.array([j.viscous_damping for j in joints], dtype=float),
         thrust_table=np.stack(
             [thrust_time, thrust_curve, running_impulse(thrust_time, thrust_curve)]
         ),
@@ -506,25 +540,56 @@ def assemble(case: Case, sections: MutableMapping | None = None) -> Model:
         atmosphere_scale_height=scale_height,
         law_token=registry.law_token(),
     )
-    kind, table, params = registry.pack(case.joint, lambda: joint_inertia(arrays))
-    arrays = arrays._replace(joint_kind=kind, joint_table=table, joint_params=params)
+    packed = [
+        registry.pack(joint, lambda k=k: joint_inertia(arrays, k)) for k, joint in enumerate(joints)
+    ]
+    arrays = arrays._replace(**pack_joints(packed))
     check_finite(case, arrays)
     return Model(case=case, modes=modes, layout=layout, arrays=arrays)
 
 
-def joint_inertia(arrays: ModelArrays) -> float:
-    """The vehicle's inertia about its joint's deflection at rest, ``1 / (u' M^-1 u)`` with
-    ``u`` the deflection's direction ``theta2 - theta1`` and ``M`` the mass matrix at ``q = 0``
-    of the dry vehicle, its propellant burnt (every other coordinate free: the effective
-    inertia of an impact of the two sections) [kg m^2]."""
+def pack_joints(packed: list[tuple[int, np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:
+    """``joint_kinds``, ``joint_tables`` and ``joint_parameters`` of the joints' packed laws
+    (``(kind, table, parameters)`` each), the tables and parameters zero-padded to the
+    largest (a law reads its sizes from its table, not from its shape)."""
+    rows = max((t.shape[0] for _, t, _ in packed), default=1)
+    cols = max((t.shape[1] for _, t, _ in packed), default=1)
+    width = max((v.size for _, _, v in packed), default=1)
+    tables = np.zeros((len(packed), rows, cols))
+    params = np.zeros((len(packed), width))
+    for k, (_, table, values) in enumerate(packed):
+        tables[k, : table.shape[0], : table.shape[1]] = table
+        params[k, : values.size] = values
+    kinds = np.array([kind for kind, _, _ in packed], dtype=np.int64)
+    return {"joint_kinds": kinds, "joint_tables": tables, "joint_parameters": params}
+
+
+def joint_direction(arrays: ModelArrays, k: int) -> np.ndarray:
+    """``c_k``: joint ``k``'s deflection is ``c_k . q - offset_k`` (its forward pitch less its
+    aft side's tangent; beyond the first joint the aft section's tip slope turns it)."""
+    n_sec = arrays.n_sections
+    nd = 2 + n_sec + int(arrays.n_modes.sum())
+    u = np.zeros(nd)
+    u[2 + k], u[3 + k] = -1.0, 1.0
+    if k >= 1:
+        start = 2 + n_sec + int(arrays.n_modes[:k].sum())
+        n = int(arrays.n_modes[k])
+        u[start : start + n] = -arrays.side[k] * arrays.tip_slope[k, :n]
+    return u
+
+
+def joint_inertia(arrays: ModelArrays, k: int = 0) -> float:
+    """The vehicle's inertia about joint ``k``'s deflection at rest, ``1 / (u' M^-1 u)`` with
+    ``u`` the deflection's direction (:func:`joint_direction`) and ``M`` the mass matrix at
+    ``q = 0`` of the dry vehicle, its propellant burnt (every other coordinate free: the
+    effective inertia of an impact of the sections on either side) [kg m^2]."""
     from slenderflight.dynamics import mass_matrix_and_forces
 
-    nd = 4 + int(arrays.n_modes[0]) + int(arrays.n_modes[1])
+    u = joint_direction(arrays, k)
+    nd = u.size
     # the dry vehicle (no propellant left): its contacts are mostly in the coast
     mass, _ = mass_matrix_and_forces(0.0, np.zeros(2 * nd), 0.0, arrays._replace(prop_on=0.0))
     mass = np.tril(mass) + np.tril(mass, -1).T
-    u = np.zeros(nd)
-    u[2], u[3] = -1.0, 1.0
     return float(1.0 / (u @ np.linalg.solve(mass, u)))
 
 
@@ -551,10 +616,10 @@ _SCALAR_SOURCES = {
     "sound_speed": "aerodynamics.speed_of_sound",
     "wind_speed": "wind.speed",
     "gusts": "gusts",
-    "joint_table": "joint",
-    "joint_params": "joint",
-    "joint_offset": "joint.offset_deg",
-    "joint_damping": "joint.damping",
+    "joint_tables": "joint",
+    "joint_parameters": "joint",
+    "joint_offsets": "joint.offset_deg",
+    "joint_dampings": "joint.damping",
     "thrust_table": "thrust.curve",
     "total_impulse": "thrust.curve",
     "prop_scalars": "propellant",
@@ -585,7 +650,7 @@ def check_finite(case: Case, arrays: ModelArrays) -> None:
         if name in _SCALAR_SOURCES:
             problems.append(f"  {_SCALAR_SOURCES[name]}: {name} is not finite")
             continue
-        for j in range(2):
+        for j in range(arrays.n_sections):
             if not np.all(np.isfinite(value[j])):
                 sections.append((j, f"{name} is not finite"))
     if problems or sections:

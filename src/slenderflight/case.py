@@ -26,7 +26,6 @@ from typing import Annotated, Any, Literal, get_args
 import numpy as np
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Discriminator,
     Field,
     Tag,
@@ -35,6 +34,16 @@ from pydantic import (
     model_validator,
 )
 from pydantic_core import PydanticCustomError
+
+from slenderflight.joints import registry as joint_laws
+from slenderflight.schema import (
+    FiniteFloat,
+    NonNegativeFloat,
+    PositiveFloat,
+    Strict,
+    bounded,
+    field_error,
+)
 
 SCHEMA_VERSION = 1
 #: Upper bound of max_time * sample_rate (5e6 samples: 0.64 GB of samples for 16 states;
@@ -59,12 +68,8 @@ MAX_LIFT_SLOPE = 1e6
 MAX_TABLE_STATIONS = 1000
 #: Characters of a name.
 MAX_NAME_LENGTH = 200
-#: Joint stiffness K [N m/rad] and damping [N m s/rad].
-JOINT_STIFFNESS_RANGE = (1e-6, 1e12)
-MAX_JOINT_DAMPING = 1e9
-#: Breakpoints of a piecewise-linear joint law, and its largest preload [N m].
-MAX_JOINT_BREAKPOINTS = 16
-MAX_JOINT_PRELOAD = 1e9
+# The joint's bounds (JOINT_STIFFNESS_RANGE, MAX_JOINT_*) are in slenderflight.schema,
+# beside the laws' fields that use them.
 #: Gravity [m/s^2].
 MAX_GRAVITY = 1e3
 #: Reference area [m^2], air density [kg/m^3] and zero-lift drag coefficient.
@@ -113,20 +118,8 @@ class CaseError(ValueError):
     """
 
 
-def _bounded(lo: float | None = None, hi: float | None = None, **kw: Any) -> Any:
-    return Annotated[float, Field(ge=lo, le=hi, allow_inf_nan=False, **kw)]
-
-
-PositiveFloat = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
-NonNegativeFloat = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
-FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+_bounded = bounded
 Name = Annotated[str, Field(max_length=MAX_NAME_LENGTH)]
-
-
-def field_error(field: str, message: str) -> PydanticCustomError:
-    """A validation error of the sub-field ``field`` (dotted, relative to the model that
-    raises it), so that the message names the field itself, not only its block."""
-    return PydanticCustomError("case_field", "{message}", {"field": field, "message": message})
 
 
 def check_columns(axis: str, values: list, **columns: list) -> None:
@@ -147,12 +140,7 @@ def check_columns(axis: str, values: list, **columns: list) -> None:
             )
 
 
-class _Strict(BaseModel):
-    """Base for all schema blocks: unknown keys are errors, values are frozen, and types are
-    strict: no string, boolean or float is converted to a number, integer or boolean (an
-    integer is still a valid float: ``length = 5``)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
+_Strict = Strict
 
 
 class Table(_Strict):
@@ -327,265 +315,6 @@ def _evaluate(dist: Distribution, x: np.ndarray) -> np.ndarray:
     if isinstance(dist, Table):
         return dist.evaluate(x)
     return np.full_like(x, float(dist))
-
-
-class Joint(_Strict):
-    """The joint's law: a spring with a dead band (paper Fig. 4), any continuous
-    piecewise-linear spring, or the rigid constraint; contact damping on its stops.
-
-    ``law = "freeplay"`` (the default): the moment is zero (``inner_stiffness`` times
-    ``delta`` for a bilinear spring) while ``|delta| <= freeplay_total/2`` with
-    ``delta = theta2 - theta1 - offset``, and ``stiffness * (|delta| - freeplay_total/2)``
-    more (restoring) outside. ``freeplay_total_deg = 0`` is a linear spring.
-
-    ``law = "piecewise-linear"``: ``stiffnesses`` between the ``breakpoints_deg`` (of
-    ``delta``), continuous, ``preload`` at ``delta = 0``: asymmetric stops, preloaded or
-    multi-stage springs.
-    """
-
-    law: Literal["freeplay", "piecewise-linear", "friction", "hysteresis"] = Field(
-        default="freeplay",
-        description="the joint's law: freeplay, piecewise-linear, friction (Coulomb, with "
-        "the freeplay spring) or hysteresis (a yielding element, with the freeplay spring)",
-    )
-    rigid: bool = Field(
-        default=False,
-        description="a rigid joint: the constraint theta2 = theta1 (one pitch degree of "
-        "freedom), instead of a spring",
-    )
-    stiffness: _bounded(*JOINT_STIFFNESS_RANGE) | None = Field(
-        default=None, description="K outside the dead band [N m/rad] (not for a rigid joint)"
-    )
-    freeplay_total_deg: NonNegativeFloat = Field(
-        default=0.0, lt=90.0, description="total dead-band width [deg]"
-    )
-    inner_stiffness: _bounded(0.0, JOINT_STIFFNESS_RANGE[1]) = Field(
-        default=0.0,
-        description="stiffness inside the dead band [N m/rad] (a bilinear spring; 0: slack)",
-    )
-    breakpoints_deg: list[_bounded(-45.0, 45.0)] = Field(
-        default_factory=list,
-        max_length=MAX_JOINT_BREAKPOINTS,
-        description="piecewise-linear law: the deflections where the slope changes [deg], "
-        "increasing",
-    )
-    stiffnesses: list[_bounded(0.0, JOINT_STIFFNESS_RANGE[1])] = Field(
-        default_factory=list,
-        max_length=MAX_JOINT_BREAKPOINTS + 1,
-        description="piecewise-linear law: the stiffness of each region [N m/rad], one more "
-        "than breakpoints_deg",
-    )
-    preload: _bounded(-MAX_JOINT_PRELOAD, MAX_JOINT_PRELOAD) = Field(
-        default=0.0, description="piecewise-linear law: the moment at zero deflection [N m]"
-    )
-    friction_moment: _bounded(0.0, MAX_JOINT_PRELOAD) = Field(
-        default=0.0, description="friction law: the kinetic Coulomb moment M_c [N m]"
-    )
-    static_friction_moment: _bounded(0.0, MAX_JOINT_PRELOAD) | None = Field(
-        default=None,
-        description="friction law: the static moment M_s >= M_c that a stuck joint holds "
-        "[N m] (default M_c)",
-    )
-    hysteresis_stiffness: _bounded(0.0, JOINT_STIFFNESS_RANGE[1]) = Field(
-        default=0.0,
-        description="hysteresis law: the stiffness k_h of the element in series with its "
-        "slider [N m/rad]",
-    )
-    yield_moment: _bounded(0.0, MAX_JOINT_PRELOAD) = Field(
-        default=0.0, description="hysteresis law: the slider's strength M_y [N m]"
-    )
-    offset_deg: FiniteFloat = Field(
-        default=0.0, ge=-45.0, le=45.0, description="centre of the dead band [deg]"
-    )
-    damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
-        default=0.0, description="viscous damping [N m s/rad]"
-    )
-    contact: Literal["dashpot", "hunt-crossley"] = Field(
-        default="dashpot",
-        description="the contact damping's law on the stops: a dashpot c rate, or "
-        "Hunt-Crossley lambda p rate (p the penetration), whose moment starts from zero",
-    )
-    contact_damping: _bounded(0.0, MAX_JOINT_DAMPING) = Field(
-        default=0.0,
-        description="the damping acting only while the joint is on a stop: c [N m s/rad], "
-        "or lambda [N m s/rad^2] for Hunt-Crossley",
-    )
-    restitution: _bounded(0.0, 1.0) = Field(
-        default=1.0,
-        description="coefficient of restitution of a contact (0 < e <= 1; 1, the default: "
-        "elastic stops): below 1 it sets the contact dashpot from the vehicle's inertia "
-        "about the joint",
-    )
-
-    @model_validator(mode="after")
-    def _spring_or_rigid(self) -> Joint:
-        damped = self.restitution < 1.0
-        if damped and self.contact_damping > 0.0:
-            raise field_error(
-                "restitution", "give contact_damping or restitution (which sets it), not both"
-            )
-        if self.restitution <= 0.0:
-            raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
-        if damped and self.contact == "hunt-crossley":
-            raise field_error(
-                "restitution",
-                "a Hunt-Crossley contact's restitution depends on the approach rate: give "
-                'its contact_damping (lambda) instead, or contact = "dashpot"',
-            )
-        if self.rigid:
-            return self._rigid_only()
-        if self.law == "piecewise-linear":
-            self._check_piecewise()
-        else:
-            self._check_freeplay()
-        self._check_slider()
-        has_stop = self.freeplay_total_deg > 0.0 or bool(self.breakpoints_deg)
-        if damped and not has_stop:
-            raise field_error(
-                "restitution",
-                "a restitution is of a contact with the stops: it needs a dead band "
-                "(freeplay_total_deg > 0); use damping for a linear spring",
-            )
-        if self.contact == "hunt-crossley" and not has_stop:
-            raise field_error(
-                "contact",
-                "a Hunt-Crossley contact needs a stop to penetrate (freeplay_total_deg > 0 "
-                "or breakpoints_deg); use damping for a linear spring",
-            )
-        return self
-
-    def _check_freeplay(self) -> None:
-        if self.stiffness is None:
-            raise field_error(
-                "stiffness", "Field required: the joint's stiffness [N m/rad] (or rigid = true)"
-            )
-        for name in ("breakpoints_deg", "stiffnesses", "preload"):
-            if getattr(self, name):
-                raise field_error(name, 'belongs to law = "piecewise-linear"')
-        if self.inner_stiffness > 0.0 and self.freeplay_total_deg == 0.0:
-            raise field_error(
-                "inner_stiffness", "is the stiffness inside a dead band: freeplay_total_deg is 0"
-            )
-
-    def _check_slider(self) -> None:
-        fields = {
-            "friction": ("friction_moment", "static_friction_moment"),
-            "hysteresis": ("hysteresis_stiffness", "yield_moment"),
-        }
-        defaults = {"static_friction_moment": None}
-        for law, names in fields.items():
-            if self.law == law:
-                continue
-            for name in names:
-                if getattr(self, name) != defaults.get(name, 0.0):
-                    raise field_error(name, f'belongs to law = "{law}"')
-        if self.law == "friction":
-            if self.friction_moment <= 0.0:
-                raise field_error(
-                    "friction_moment", 'Field required: law = "friction" needs M_c > 0 [N m]'
-                )
-            if (
-                self.static_friction_moment is not None
-                and self.static_friction_moment < self.friction_moment
-            ):
-                raise field_error(
-                    "static_friction_moment",
-                    f"must be at least friction_moment ({self.friction_moment:g} N m)",
-                )
-        if self.law == "hysteresis":
-            for name in ("hysteresis_stiffness", "yield_moment"):
-                if getattr(self, name) <= 0.0:
-                    raise field_error(name, 'Field required: law = "hysteresis" needs it > 0')
-
-    @property
-    def slider(self) -> tuple[float, float, float, float]:
-        """``(M_c, M_s, k_h, M_y)``: the friction's and the hysteretic element's
-        parameters (zeros for the other laws)."""
-        if self.law == "friction":
-            static = self.static_friction_moment
-            kinetic = float(self.friction_moment)
-            return (kinetic, kinetic if static is None else float(static), 0.0, 0.0)
-        if self.law == "hysteresis":
-            return (0.0, 0.0, float(self.hysteresis_stiffness), float(self.yield_moment))
-        return (0.0, 0.0, 0.0, 0.0)
-
-    def _check_piecewise(self) -> None:
-        for name, default in (("stiffness", None), ("freeplay_total_deg", 0.0)):
-            if getattr(self, name) != default:
-                raise field_error(
-                    name,
-                    "the piecewise-linear law takes stiffnesses and breakpoints_deg instead",
-                )
-        if self.inner_stiffness > 0.0:
-            raise field_error("inner_stiffness", 'belongs to law = "freeplay"')
-        breaks = self.breakpoints_deg
-        if any(b1 <= b0 for b0, b1 in zip(breaks, breaks[1:], strict=False)):
-            raise field_error("breakpoints_deg", "must increase strictly")
-        if len(self.stiffnesses) != len(breaks) + 1:
-            raise field_error(
-                "stiffnesses",
-                f"needs one stiffness per region: {len(breaks) + 1} for {len(breaks)} "
-                f"breakpoints, got {len(self.stiffnesses)}",
-            )
-        if all(k == 0.0 for k in self.stiffnesses):
-            raise field_error("stiffnesses", "at least one region needs a stiffness > 0")
-        damped = self.contact_damping > 0.0 or self.restitution < 1.0
-        if (damped or self.contact == "hunt-crossley") and breaks:
-            # the contact damping acts outside the region holding zero deflection: it must
-            # be the band between the stops, inside them and the softest
-            if 0.0 in breaks:
-                raise field_error(
-                    "breakpoints_deg",
-                    "with contact damping, zero deflection must lie inside a region (the band "
-                    "between the stops), not on a breakpoint",
-                )
-            home = sum(1 for b in breaks if b < 0.0)
-            if self.stiffnesses[home] > min(self.stiffnesses):
-                raise field_error(
-                    "stiffnesses",
-                    "with contact damping, the region holding zero deflection (the band "
-                    "between the stops, where the damping does not act) must be the softest",
-                )
-
-    def _rigid_only(self) -> Joint:
-        given = [
-            name
-            for name, default in (
-                ("stiffness", None),
-                ("freeplay_total_deg", 0.0),
-                ("offset_deg", 0.0),
-                ("damping", 0.0),
-                ("contact_damping", 0.0),
-                ("restitution", 1.0),
-                ("inner_stiffness", 0.0),
-                ("breakpoints_deg", []),
-                ("stiffnesses", []),
-                ("preload", 0.0),
-                ("law", "freeplay"),
-                ("contact", "dashpot"),
-                ("friction_moment", 0.0),
-                ("static_friction_moment", None),
-                ("hysteresis_stiffness", 0.0),
-                ("yield_moment", 0.0),
-            )
-            if getattr(self, name) != default
-        ]
-        if given:
-            raise field_error(
-                given[0],
-                f"a rigid joint (rigid = true) has no {', '.join(given)}: it is a constraint",
-            )
-        return self
-
-    @property
-    def half_width_rad(self) -> float:
-        """Half the dead-band width [rad]."""
-        return math.radians(self.freeplay_total_deg) / 2.0
-
-    @property
-    def offset_rad(self) -> float:
-        """Centre of the dead band [rad]."""
-        return math.radians(self.offset_deg)
 
 
 class _MachTable(_Strict):
@@ -915,7 +644,9 @@ class Case(_Strict):
     name: Name = "case"
     gravity: _bounded(0.0, MAX_GRAVITY) = Field(default=9.80665, description="g [m/s^2]")
     sections: list[Section] = Field(description="[aft (section 1), forward (section 2)]")
-    joint: Joint
+    joint: joint_laws.JointSchema = Field(
+        description="the joint's law (law = ..., default freeplay) and its fields"
+    )
     aerodynamics: Aerodynamics
     thrust: Thrust = Thrust()
     propellant: Propellant | None = Field(
@@ -954,14 +685,16 @@ class Case(_Strict):
             )
         return sections
 
+    @field_validator("joint", mode="before")
+    @classmethod
+    def _joint_law(cls, value: object) -> object:
+        return joint_laws.normalise_joint(value)
+
     @model_validator(mode="after")
-    def _check_rigid_joint(self) -> Case:
-        if self.joint.rigid and self.initial.joint_angle_deg != 0.0:
-            raise field_error(
-                "initial.joint_angle_deg",
-                "a rigid joint holds theta2 = theta1: the initial joint angle must be 0 "
-                f"(got {self.initial.joint_angle_deg!r})",
-            )
+    def _check_initial_joint(self) -> Case:
+        problem = self.joint.initial_angle_problem(self.initial.joint_angle_deg)
+        if problem:
+            raise field_error("initial.joint_angle_deg", problem)
         return self
 
     @model_validator(mode="after")
@@ -1041,7 +774,9 @@ def _set_path(data: dict, path: str, value: object) -> str | None:
                 return None
             node = node[index]
         elif isinstance(node, dict):
-            if key not in node:
+            # a key of the schema the dump leaves out: another joint law's field
+            known = key in node or (last and key in schema_keys(Case, tuple(keys[:depth])))
+            if not known:
                 return f"unknown field {key!r} in {here} (not part of the case schema)"
             if last:
                 node[key] = value
@@ -1060,15 +795,22 @@ def _shown(value: object) -> str:
     return ""
 
 
+def _is_tag(loc: list[str], i: int) -> bool:
+    """Whether ``loc[i]`` is a union's tag pydantic inserts: a distribution's kind after
+    its field, a joint law's name after ``joint``."""
+    if i == 0:
+        return False
+    part, before = loc[i], loc[i - 1]
+    if part in DISTRIBUTION_TAGS and before in DISTRIBUTION_FIELDS:
+        return True
+    return part in joint_laws.NAMES and before == "joint"
+
+
 def _location(item: dict) -> tuple[str, ...]:
     """The dotted path of one pydantic error: union tags dropped, the sub-field a model
     validator named (:func:`field_error`) appended."""
     loc = [str(part) for part in item["loc"]]
-    parts = [
-        part
-        for i, part in enumerate(loc)
-        if not (part in DISTRIBUTION_TAGS and i > 0 and loc[i - 1] in DISTRIBUTION_FIELDS)
-    ]
+    parts = [part for i, part in enumerate(loc) if not _is_tag(loc, i)]
     field = (item.get("ctx") or {}).get("field")
     if item["type"] == "case_field" and field:
         parts += str(field).split(".")
@@ -1092,30 +834,38 @@ def _number(value: object) -> str:
     return str(value)
 
 
-def _model_of(annotation) -> type[BaseModel] | None:
-    """The schema block an annotation holds (``Refine | None``, ``list[Axis]``), if any."""
+def _models_of(annotation) -> list[type[BaseModel]]:
+    """The schema blocks an annotation holds (``Refine | None``, ``list[Axis]``, a union of
+    joint laws' fields)."""
     if isinstance(annotation, type) and issubclass(annotation, BaseModel):
-        return annotation
+        return [annotation]
+    found: list[type[BaseModel]] = []
     for arg in get_args(annotation):
-        found = _model_of(arg)
-        if found is not None:
-            return found
-    return None
+        found += [m for m in _models_of(arg) if m not in found]
+    return found
 
 
 def schema_keys(model: type[BaseModel], table: tuple[str, ...]) -> list[str]:
     """The keys the schema ``model`` allows in the table at ``table`` (keys and list
     indices from the top level: ``()``, ``("sections", "0")``, ``("joint",)``); none where
-    the path leaves the schema."""
-    node: type[BaseModel] | None = model
+    the path leaves the schema. Where the table is a union (the joint's laws), the keys of
+    every member."""
+    nodes: list[type[BaseModel]] = [model]
     for part in table:
         if part.isdigit():
             continue
-        info = node.model_fields.get(part) if node is not None else None
-        node = None if info is None else _model_of(info.annotation)
-        if node is None:
+        nodes = [
+            found
+            for node in nodes
+            if part in node.model_fields
+            for found in _models_of(node.model_fields[part].annotation)
+        ]
+        if not nodes:
             return []
-    return list(node.model_fields)
+    keys: dict[str, None] = {}
+    for node in nodes:
+        keys.update(dict.fromkeys(node.model_fields))
+    return list(keys)
 
 
 def did_you_mean(model: type[BaseModel], loc: tuple[str, ...]) -> str:

@@ -254,7 +254,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     if not (np.isfinite(kinetic) and kinetic > 0.0):
         return "loads", "the model's dynamics; method = 'Radau' (implicit)"
     law = law_of_joint(case.joint)
-    k_joint = law.tangent(p.joint_table, p.joint_params, int(region))[0]
+    k_joint = law.tangent(p.joint_tables[0], p.joint_parameters[0], int(region))[0]
     shares = {"joint": k_joint * np.abs(q[3] - q[2]) ** 2 / kinetic}
     for j in range(2):
         n = int(p.n_modes[j])

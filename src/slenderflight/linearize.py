@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from slenderflight.assembly import Model, ModelArrays
+from slenderflight.assembly import Model, ModelArrays, pack_joints
 from slenderflight.case import CaseError
 from slenderflight.dynamics import mass_matrix_and_forces, rhs
 from slenderflight.joints import registry
@@ -54,6 +54,13 @@ class LinearSystem:
     flight_path_removed: bool
 
 
+def linear_joints(arrays, kind: int, table: np.ndarray) -> dict[str, np.ndarray]:
+    """The joint arrays of the model ``arrays`` with its joint's law replaced by ``kind``
+    with ``table`` (a linearised or a held joint) and its neutral angle by 0."""
+    packed = [(kind, table, np.zeros(arrays.joint_parameters.shape[1]))]
+    return {**pack_joints(packed), "joint_offsets": np.zeros(1)}
+
+
 def structural_modes(model: Model, joint_stiffness: float | None = None):
     """Free-free natural frequencies [rad/s] and mode shapes of the structure at rest.
 
@@ -66,10 +73,7 @@ def structural_modes(model: Model, joint_stiffness: float | None = None):
     _refuse_rigid(model)
     k_joint, _ = joint_state(model, joint_stiffness, None)
     arrays = model.arrays._replace(
-        joint_kind=registry.LINEAR,
-        joint_table=linear_table(k_joint),
-        joint_params=np.zeros_like(model.arrays.joint_params),
-        joint_offset=0.0,
+        **linear_joints(model.arrays, registry.LINEAR, linear_table(k_joint)),
         gravity=0.0,
         aero_on=0.0,
     )
@@ -118,7 +122,7 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
     the law's tangent in a region, by default in its default region (for a hysteretic
     element: elastic, the small motions about straight flight)."""
     law = registry.law_of_joint(model.case.joint)
-    table, params = model.arrays.joint_table, model.arrays.joint_params
+    table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     if joint_region is not None:
         if joint_stiffness is not None:
             raise ValueError("give joint_stiffness or joint_region, not both")
@@ -134,7 +138,7 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
 
 
 def _refuse_rigid(model: Model) -> None:
-    if model.case.joint.rigid:
+    if model.case.joint.law == "rigid":
         raise CaseError(
             "joint.rigid: the eigen-analysis is of the jointed vehicle (its joint spring "
             "slack and in contact); a rigid joint has none. Give joint.stiffness instead"
@@ -183,13 +187,14 @@ def linearize(
     # a region the law holds the joint in: the rigid joint's fold, theta2 as theta1
     law = registry.law_of_joint(model.case.joint)
     locked = joint_region is not None and bool(
-        law.held(int(joint_region), model.arrays.joint_params)
+        law.held(int(joint_region), model.arrays.joint_parameters[0])
     )
     arrays = at_ignition(model.arrays)._replace(
-        joint_kind=registry.HELD if locked else registry.LINEAR,
-        joint_table=linear_table(k_joint, dashpot),
-        joint_params=np.zeros_like(model.arrays.joint_params),
-        joint_offset=0.0,
+        **linear_joints(
+            model.arrays,
+            registry.HELD if locked else registry.LINEAR,
+            linear_table(k_joint, dashpot),
+        ),
         gravity=model.arrays.gravity if gravity else 0.0,
         drag_on=0.0,  # straight flight at a frozen speed: drag would decelerate it
         wind_on=0.0,  # about straight flight through still air

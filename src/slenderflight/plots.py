@@ -131,8 +131,8 @@ def _dead_band(ax, model: Model, horizontal: bool) -> None:
     stops) as lines of the joint angle."""
     p = model.arrays
     law = law_of_joint(model.case.joint)
-    for b in law.breakpoints(p.joint_table, p.joint_params):
-        level = np.degrees(b + p.joint_offset)
+    for b in law.breakpoints(p.joint_tables[0], p.joint_parameters[0]):
+        level = np.degrees(b + p.joint_offsets[0])
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")
 
 

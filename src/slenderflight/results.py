@@ -124,7 +124,7 @@ class Trajectory:
         lay = self.model.layout
         y = self.y
         nd = lay.n_dof
-        delta = y[:, 3] - y[:, 2] - p.joint_offset
+        delta = y[:, 3] - y[:, 2] - p.joint_offsets[0]
         out = {
             "joint_angle": y[:, 3] - y[:, 2],
             "joint_rate": y[:, nd + 3] - y[:, nd + 2],
@@ -135,7 +135,7 @@ class Trajectory:
                 np.asarray(self.region, np.int64),
                 np.zeros(delta.size) if self.joint_memory is None else self.joint_memory,
             )
-            + p.joint_damping * (y[:, nd + 3] - y[:, nd + 2])
+            + p.joint_dampings[0] * (y[:, nd + 3] - y[:, nd + 2])
             + self._holding_moments(),
             "speed": np.hypot(y[:, nd], y[:, nd + 1]),
             "altitude": y[:, 1],
@@ -381,7 +381,7 @@ def _joint_moments(p, delta, rate, regions, memory):
     damping's and its slider's in the sample's region (a held joint's holding moment is the
     constraint's, not computed here: 0)."""
     out = np.empty(delta.size)
-    kind, table, params = p.joint_kind, p.joint_table, p.joint_params
+    kind, table, params = p.joint_kinds[0], p.joint_tables[0], p.joint_parameters[0]
     for i in range(delta.size):
         spring = law_moment(kind, delta[i], rate[i], table, params, EXACT, memory[i])[0]
         _, contact, slider = law_moment(
@@ -397,7 +397,7 @@ def _held(p, regions):
     """Whether the joint law holds the joint at each sample."""
     out = np.empty(regions.size, dtype=np.bool_)
     for i in range(regions.size):
-        out[i] = law_held(p.joint_kind, regions[i], p.joint_params)
+        out[i] = law_held(p.joint_kinds[0], regions[i], p.joint_parameters[0])
     return out
 
 

@@ -81,7 +81,7 @@ def limit_name(y: np.ndarray, model: Model, limits: np.ndarray) -> str:
     nd = lay.n_dof
     if not np.all(np.isfinite(y)):
         return "non-finite state"
-    ratios = {"joint angle": abs(y[3] - y[2] - p.joint_offset) / limits[0]}
+    ratios = {"joint angle": abs(y[3] - y[2] - p.joint_offsets[0]) / limits[0]}
     v = y[nd : nd + 2] - [wind_of(p, y[1]), 0.0]  # through the air
     for j in range(2):
         th = y[2 + j]
@@ -155,6 +155,11 @@ def simulate(
     )
     if backend == "compiled" and rhs_function is not None:
         raise ValueError("rhs_function needs backend='scipy'")
+    if model.arrays.n_joints != 1:
+        raise ValueError(
+            "simulate flies two sections and one joint: a chain's flight needs its outputs "
+            "per joint (docs/design/chains.md, steps 4-5)"
+        )
     law = law_of_joint(model.case.joint)
     if backend == "scipy" and not law.scipy_ok:
         raise CaseError(
@@ -220,11 +225,11 @@ def simulate(
         at = np.searchsorted(times, t_all, side="right") - 1
         regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
         memory = np.array([c[2] for c in run.law_changes])[at]
-        delta = y_all[:, 3] - y_all[:, 2] - p.joint_offset
-        memory = law.memory_along(regions, memory, delta, p.joint_params)
+        delta = y_all[:, 3] - y_all[:, 2] - p.joint_offsets[0]
+        memory = law.memory_along(regions, memory, delta, p.joint_parameters[0])
     else:
         delta, rate = _deflection_and_rate(y_all, nd, p)
-        regions = law.regions_of(delta, rate, p.joint_table, p.joint_params)
+        regions = law.regions_of(delta, rate, p.joint_tables[0], p.joint_parameters[0])
     return Trajectory(
         model=model,
         t=t_all,
@@ -337,10 +342,9 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
     model, opts = run.model, run.opts
     p = model.arrays
     n = run.y.size
+    n_j = p.n_joints
     capacity = 256
-    ev_t, ev_kind = np.empty(capacity), np.empty(capacity, np.int64)
-    ev_region, ev_y = np.empty(capacity, np.int64), np.empty((capacity, n))
-    ev_memory = np.empty(capacity)
+    ev = _event_arrays(capacity, n, n_j)
     method = {"Radau": flight.RADAU, "DOP853": flight.DOP853}.get(opts.method, flight.AUTO)
     region_before = run.region  # the region the next recorded contact leaves
     name = law_of_joint(model.case.joint).region_name
@@ -366,8 +370,8 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             run.t,
             run.y,
             run.thrust_on,
-            run.region,
-            run.memory,
+            np.array([run.region], dtype=np.int64),
+            np.array([run.memory]),
             run.n_switches,
             run.first_step,
             opts.max_time,
@@ -379,11 +383,7 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             run.rows,
             run.limits,
             opts.max_switches,
-            ev_t,
-            ev_kind,
-            ev_region,
-            ev_y,
-            ev_memory,
+            ev,
             n_seen,
             _MAX_STEPS,
             _EVALUATIONS_PER_CALL,
@@ -391,8 +391,9 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
         )
         run.mode = int(mode)
         run.implicit_segments += int(n_implicit)
-        run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region)
-        run.memory = float(memory)
+        run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region[0])
+        run.memory = float(memory[0])
+        ev_t, ev_kind, _, ev_region, ev_y, ev_memory = ev
         run.n_switches, run.first_step, run.k_done = int(n_switches), float(first_step), int(k_done)
         run.n_rhs += int(n_rhs)
         for i in range(n_seen, n_ev):
@@ -401,15 +402,15 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             if kind == flight.EV_APOGEE:
                 run.events.append(Event(te, "apogee"))
             elif kind == flight.EV_CONTACT:
-                entered = int(ev_region[i])
+                entered = int(ev_region[i, 0])
                 detail = f"{name(region_before)} -> {name(entered)}"
                 run.events.append(Event(te, "contact", detail, entered))
-                run.law_changes.append((te, entered, float(ev_memory[i])))
+                run.law_changes.append((te, entered, float(ev_memory[i, 0])))
                 region_before = entered
             elif kind == flight.EV_BURNOUT:
                 run.events.append(Event(te, "burnout"))
-                region_before = int(ev_region[i])
-                run.law_changes.append((te, region_before, float(ev_memory[i])))
+                region_before = int(ev_region[i, 0])
+                run.law_changes.append((te, region_before, float(ev_memory[i, 0])))
             elif kind == flight.EV_IMPACT:
                 run.events.append(Event(te, "impact"))
         n_seen = n_ev
@@ -427,9 +428,20 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             return
         if code == flight.EVENTS_FULL:  # room for more events; the flight goes on
             capacity *= 4
-            ev_t, ev_kind = _grown(ev_t, capacity), _grown(ev_kind, capacity)
-            ev_region, ev_y = _grown(ev_region, capacity), _grown(ev_y, capacity)
-            ev_memory = _grown(ev_memory, capacity)
+            ev = tuple(_grown(a, capacity) for a in ev)
+
+
+def _event_arrays(capacity: int, n: int, n_joints: int) -> tuple[np.ndarray, ...]:
+    """The event arrays :func:`slenderflight.integrate.flight.fly` fills: time, kind, the
+    joint that switched, every joint's region and memory after it, and the state."""
+    return (
+        np.empty(capacity),
+        np.empty(capacity, np.int64),
+        np.empty(capacity, np.int64),
+        np.empty((capacity, n_joints), np.int64),
+        np.empty((capacity, n)),
+        np.empty((capacity, n_joints)),
+    )
 
 
 def _grown(a: np.ndarray, capacity: int) -> np.ndarray:
@@ -445,7 +457,7 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
     burn, t_max = model.burn_time, opts.max_time
     while not run.budget_spent(interrupted):
         t_bound = burn if (run.thrust_on and burn < t_max) else t_max
-        watch = boundaries(run.region, model.arrays.joint_table)
+        watch = boundaries(run.region, model.arrays.joint_tables[0])
         try:
             seg = segment(
                 model,
@@ -557,7 +569,7 @@ def interrupt_flag():
 
 def _deflection_and_rate(y: np.ndarray, nd: int, p):
     """Joint deflection from its neutral angle and its rate, of one state or of rows."""
-    return y[..., 3] - y[..., 2] - p.joint_offset, y[..., nd + 3] - y[..., nd + 2]
+    return y[..., 3] - y[..., 2] - p.joint_offsets[0], y[..., nd + 3] - y[..., nd + 2]
 
 
 def _region(y: np.ndarray, nd: int, p) -> int:
@@ -570,5 +582,5 @@ def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
     """The joint law's region and memory at the start (its ``initial``, from the region of
     the state and the moment that would hold the joint there)."""
     thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
-    region, memory = flight.initial_region(np.asarray(y, dtype=float), model.arrays, thrust_on)
-    return int(region), float(memory)
+    regions, memories = flight.initial_region(np.asarray(y, dtype=float), model.arrays, thrust_on)
+    return int(regions[0]), float(memories[0])

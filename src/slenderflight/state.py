@@ -2,12 +2,15 @@
 
 Generalised coordinates (paper Sec. 2.5), in this order::
 
-    q = (X, Y, theta1, theta2, eta1_1..eta1_n1, eta2_1..eta2_n2)
+    q = (X, Y, theta1..thetaN, eta1_1..eta1_n1, ..., etaN_1..etaN_nN)
 
-* ``X, Y`` - position of the joint in the inertial frame [m]; X horizontal downrange,
-  Y up (altitude).
-* ``theta1, theta2`` - pitch angles of the aft and forward body frames, measured from the
-  inertial X axis, positive nose up [rad].
+for a chain of N sections (tail to nose; two in the case schema: ``theta1, theta2,
+eta1_*, eta2_*``).
+
+* ``X, Y`` - position of the reference point (the first joint; the nose of a single
+  section) in the inertial frame [m]; X horizontal downrange, Y up (altitude).
+* ``theta_j`` - pitch angle of section j's body frame, measured from the inertial X axis,
+  positive nose up [rad].
 * ``eta_j_i`` - modal coordinate of mode i of section j, equal to that mode's tip
   deflection [m] (modes are normalised to unit tip deflection).
 
@@ -23,12 +26,16 @@ from dataclasses import dataclass
 class StateLayout:
     """Index map of the state vector for given mode counts per section."""
 
-    n_modes: tuple[int, int]
+    n_modes: tuple[int, ...]
+
+    @property
+    def n_sections(self) -> int:
+        return len(self.n_modes)
 
     @property
     def n_dof(self) -> int:
         """Number of generalised coordinates."""
-        return 4 + sum(self.n_modes)
+        return 2 + len(self.n_modes) + sum(self.n_modes)
 
     @property
     def n_state(self) -> int:
@@ -40,12 +47,12 @@ class StateLayout:
 
     @staticmethod
     def theta(section: int) -> int:
-        """Index of the pitch angle of ``section`` (0 aft, 1 forward)."""
+        """Index of the pitch angle of ``section`` (0 the aft one)."""
         return 2 + section
 
     def eta(self, section: int) -> slice:
         """Slice of the modal coordinates of ``section`` within q."""
-        start = 4 + sum(self.n_modes[:section])
+        start = 2 + len(self.n_modes) + sum(self.n_modes[:section])
         return slice(start, start + self.n_modes[section])
 
     def rate(self, index: int | slice) -> int | slice:
@@ -56,7 +63,7 @@ class StateLayout:
 
     def coordinate_names(self) -> list[str]:
         """Names of q, e.g. ``['X', 'Y', 'theta1', 'theta2', 'eta1_1', ...]``."""
-        names = ["X", "Y", "theta1", "theta2"]
+        names = ["X", "Y", *(f"theta{j + 1}" for j in range(len(self.n_modes)))]
         for j, n in enumerate(self.n_modes):
             names += [f"eta{j + 1}_{i + 1}" for i in range(n)]
         return names

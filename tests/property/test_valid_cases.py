@@ -31,7 +31,7 @@ def spectral_radius(model: sf.Model) -> float:
     y0 = initial_state(model)
     contact = y0.copy()
     half_width = model.case.joint.half_width_rad
-    contact[3] = contact[2] + p.joint_offset + 1.01 * half_width + 1e-9
+    contact[3] = contact[2] + p.joint_offsets[0] + 1.01 * half_width + 1e-9
     radius = 0.0
     for y in (y0, contact):
         f0 = rhs(0.0, y, 1.0, p)

@@ -141,7 +141,7 @@ def model(name: str) -> sf.Model:
 def regions(m: sf.Model) -> list[int]:
     """The region codes to evaluate: EXACT, and each state of the law (every region and
     slider mode of it)."""
-    if m.case.joint.rigid:
+    if m.case.joint.law == "rigid":
         return [EXACT]
     codes = [EXACT, *law_states(m.case.joint).values(), *law_of(m.case.joint).codes()]
     if m.case.joint.law in ("friction", "hysteresis"):
@@ -168,7 +168,7 @@ def states(m: sf.Model, altitude: float | None) -> np.ndarray:
         y[nd : nd + 2] *= rng.uniform(0.8, 1.2)
         y[nd + 2 : nd + 4] = rng.uniform(-0.5, 0.5, 2)
         y[nd + 4 :] = rng.uniform(-0.5, 0.5, nd - 4)
-        if m.case.joint.rigid:
+        if m.case.joint.law == "rigid":
             y[3], y[nd + 3] = y[2], y[nd + 2]
         out[k] = y
     return out

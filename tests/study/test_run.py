@@ -203,3 +203,30 @@ def test_an_exception_in_a_flight_is_a_row(small, tmp_path, monkeypatch):
     pd.testing.assert_frame_equal(
         comparable(table[good]), comparable(serial.table[good]), check_index_type=False
     )
+
+
+def test_a_store_written_with_every_laws_joint_keys_resumes(small, tmp_path):
+    """A study.json whose base case was dumped with every joint law's keys at their
+    defaults (as before the laws had their own fields) is the same case: the study resumes
+    and flies nothing; a base case that differs in a value is refused."""
+    import json
+    import shutil
+
+    from slenderflight.output import OutputError
+
+    st, result = small
+    copy = tmp_path / "copy"
+    shutil.copytree(result.directory, copy)
+    meta_path = copy / "study.json"
+    meta = json.loads(meta_path.read_text())
+    legacy = meta["base_case_toml"].replace(
+        "[joint]\n", "[joint]\nrigid = false\nbreakpoints_deg = []\nfriction_moment = 0.0\n"
+    )
+    assert legacy != meta["base_case_toml"]
+    meta_path.write_text(json.dumps({**meta, "base_case_toml": legacy}))
+    again = study(st, copy, executor="serial", resume=True)
+    pd.testing.assert_frame_equal(again.table, result.table)
+    changed = legacy.replace("friction_moment = 0.0", "friction_moment = 1.0")
+    meta_path.write_text(json.dumps({**meta, "base_case_toml": changed}))
+    with pytest.raises(OutputError, match="different base_case_toml"):
+        study(st, copy, executor="serial", resume=True)

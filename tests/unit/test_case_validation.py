@@ -151,9 +151,10 @@ def test_nan_rejected(tmp_path):
 
 def test_degrees_only_in_deg_fields():
     """Angles enter only through fields named ..._deg (schema audit)."""
-    from slenderflight.case import Initial, Joint, Thrust
+    from slenderflight.case import Initial, Thrust
+    from slenderflight.joints.registry import LAWS
 
-    for model in (Joint, Thrust, Initial):
+    for model in (*(law.fields for law in LAWS), Thrust, Initial):
         for name in model.model_fields:
             if "angle" in name or "freeplay" in name or "offset" in name or "pitch" in name:
                 assert name.endswith("_deg") or name == "pitch_rate", name
@@ -321,8 +322,8 @@ def test_non_finite_model_names_the_fields(monkeypatch):
     with pytest.raises(sf.CaseError) as info:
         assembly.check_finite(model.case, broken)
     assert "sections.0.bending_stiffness: section 1: modal_stiff is not finite" in str(info.value)
-    bad = model.arrays._replace(joint_table=np.full((7, 3), np.nan))
-    with pytest.raises(sf.CaseError, match="joint: joint_table"):
+    bad = model.arrays._replace(joint_tables=np.full((1, 8, 3), np.nan))
+    with pytest.raises(sf.CaseError, match="joint: joint_tables"):
         assembly.check_finite(model.case, bad)
     assembly.check_finite(model.case, model.arrays)  # the real model is finite
 

@@ -281,7 +281,7 @@ def test_max_joint_moment_against_the_law_by_hand(damping):
     nd = traj.model.layout.n_dof
     h, k = traj.model.case.joint.half_width_rad, traj.model.case.joint.stiffness
     assert h == pytest.approx(math.radians(0.1))
-    delta = traj.y[:, 3] - traj.y[:, 2] - p.joint_offset
+    delta = traj.y[:, 3] - traj.y[:, 2] - p.joint_offsets[0]
     rate = traj.y[:, nd + 3] - traj.y[:, nd + 2]
     moments = [
         abs(_hand_law(float(x), h, k) + damping * float(r))

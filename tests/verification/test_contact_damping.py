@@ -59,7 +59,7 @@ def test_a_single_impact_returns_e_times_the_approach_rate(e):
     assert ratio == pytest.approx(e, abs=1e-5)
     # the dashpot is the one a restitution e gives on the vehicle's joint inertia
     inertia = joint_inertia(model.arrays)
-    assert tangent(model.arrays.joint_table, 1)[1] == pytest.approx(
+    assert tangent(model.arrays.joint_tables[0], 1)[1] == pytest.approx(
         restitution_damping(e, 6.0e5, inertia), rel=1e-15
     )
 

@@ -49,10 +49,10 @@ def _cubic_step(delta_poly, h):
 def _crossing(delta_poly, level, direction, h=1e-3):
     p = make_model(0, joint={"freeplay_total_deg": 1.0}).arrays
     y_old, y_new, q = _cubic_step(delta_poly, h)
-    levels = np.array([[level], [0.0]])  # a deflection level (kind 0)
+    levels = np.array([[level], [0.0], [0.0]])  # a deflection level (kind 0) of joint 0
     directions = np.array([direction, direction, direction, direction])  # events 0..3
     g = np.array([0.0, 0.0, 0.0, y_old[3] - level]), np.array([0.0, 0.0, 0.0, y_new[3] - level])
-    flagged = may_graze(y_old, y_new, directions, levels, 0.0, *g)
+    flagged = may_graze(y_old, y_new, directions, levels, p, *g)
     x = boundary_crossing(
         FIRST_BOUNDARY,
         COLLOCATION,
@@ -65,7 +65,6 @@ def _crossing(delta_poly, level, direction, h=1e-3):
         p,
         np.ones(3),
         levels,
-        0.0,
         directions,
         y_old[3] - level,
         y_new[3] - level,
@@ -127,7 +126,7 @@ def test_every_sample_lies_in_the_region_its_segment_held():
     traj = sf.simulate(model)
     assert traj.status is sf.Status.MAX_TIME, traj.message
     p = model.arrays
-    delta = traj.y[:, 3] - traj.y[:, 2] - p.joint_offset
+    delta = traj.y[:, 3] - traj.y[:, 2] - p.joint_offsets[0]
     contacts = [(e.t, e.region) for e in traj.events if e.kind == "contact"]
     assert len(contacts) > 1000
     times = np.array([c[0] for c in contacts])

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 import slenderflight as sf
+from slenderflight.io import case_from_toml, case_to_toml
 from slenderflight.joints import registry
 from slenderflight.joints.interface import MAX_EVENTS_PER_JOINT
 from slenderflight.joints.law import DECIDE, DEFLECTION, EXACT, STICK
@@ -74,7 +75,7 @@ def _regions(law, model):
     its linearisation's bounds, closed under its own transitions (the regions its watched
     events enter, and what it decides at a decided event for a small and a large holding
     moment of either sign)."""
-    table, params = model.arrays.joint_table, model.arrays.joint_params
+    table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     todo = set(law.states(model.case.joint).values())
     for d in np.linspace(-0.01, 0.01, 81):
         for rate in (-1.0, 0.0, 1.0):
@@ -118,7 +119,7 @@ def test_every_registered_law_has_a_contract_case():
 @pytest.mark.parametrize("name", registry.NAMES)
 def test_energy_derivative_is_the_spring_moment(name):
     law, model = _law_and_arrays(name)
-    table, params = model.arrays.joint_table, model.arrays.joint_params
+    table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     for d in np.linspace(-0.006, 0.006, 37):
         z = complex(d, H)
         slope = law.energy(z, table, params, MEMORY).imag / H
@@ -129,7 +130,7 @@ def test_energy_derivative_is_the_spring_moment(name):
 @pytest.mark.parametrize("name", registry.NAMES)
 def test_tangent_is_the_derivative_of_the_law(name):
     law, model = _law_and_arrays(name)
-    table, params = model.arrays.joint_table, model.arrays.joint_params
+    table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     for region in _regions(law, model):
         if law.held(region, params):
             continue
@@ -157,7 +158,7 @@ def test_tangent_is_the_derivative_of_the_law(name):
 @pytest.mark.parametrize("name", registry.NAMES)
 def test_watched_levels_bound_their_region_and_the_moment_is_continuous(name):
     law, model = _law_and_arrays(name)
-    table, params = model.arrays.joint_table, model.arrays.joint_params
+    table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     for region in _regions(law, model):
         events = _watched(law, region, table, params, MEMORY)
         if law.held(region, params):
@@ -195,3 +196,42 @@ def test_names_sides_and_outcomes_cover_every_region(name):
         )
     states = law.states(model.case.joint)
     assert (name == "rigid") == (not states)
+
+
+@pytest.mark.parametrize("name", registry.NAMES)
+def test_fields_are_the_laws_and_round_trip(name):
+    """The law's case fields: a :class:`JointFields` tagged with the law's name; the case's
+    joint is that class; its TOML dump reads back to an equal joint (and case)."""
+    from slenderflight.joints.fields import JointFields
+
+    law = registry.law_named(name)
+    assert issubclass(law.fields, JointFields)
+    assert law.fields.model_fields["law"].annotation.__args__ == (name,)
+    d = case_dict(0)
+    d["joint"] = EXAMPLES[name]
+    case = sf.case_from_dict(d)
+    assert type(case.joint) is law.fields and case.joint.law == name
+    assert case_from_toml(case_to_toml(case)) == case
+
+
+@pytest.mark.parametrize("name", registry.NAMES)
+def test_every_laws_keys_at_their_defaults_are_dropped(name):
+    """A [joint] table with every other law's keys at their defaults (what dumps before the
+    laws had their own fields wrote) reads as the law's own fields alone; one such key at
+    another value is an error naming it and the law it belongs to."""
+    d = case_dict(0)
+    own = registry.law_named(name).fields.model_fields
+    legacy = {}
+    for other in registry.LAWS:
+        for key, info in other.fields.model_fields.items():
+            default = info.get_default(call_default_factory=True)
+            if key not in own and key not in ("law", "rigid") and default is not None:
+                legacy[key] = default
+    d["joint"] = {**legacy, **EXAMPLES[name]}
+    if name == "rigid":
+        d["joint"]["law"] = "freeplay"  # the rigid joint's dump used to say so
+    assert sf.case_from_dict(d).joint == sf.case_from_dict({**d, "joint": EXAMPLES[name]}).joint
+    key = next(k for k, v in legacy.items() if isinstance(v, float))
+    d["joint"] = {**EXAMPLES[name], key: legacy[key] + 1.0}
+    with pytest.raises(sf.CaseError, match=rf"joint\.{key}: "):
+        sf.case_from_dict(d)

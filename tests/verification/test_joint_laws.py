@@ -164,12 +164,12 @@ def test_hunt_crossley_starts_from_zero_and_dissipates_its_work():
         "contact_damping": 5.0e6,
     }
     model = _vehicle(2, joint, speed=0.0)
-    table = model.arrays.joint_table
+    table = model.arrays.joint_tables[0]
     h = math.radians(0.1)
     for region, edge in ((1, h), (-1, -h)):
         assert contact_moment(edge, 3.0, table, region) == 0.0
     dashpot = _vehicle(0, {"stiffness": K, "freeplay_total_deg": 0.2, "contact_damping": 40.0})
-    assert contact_moment(h, 3.0, dashpot.arrays.joint_table, 1) == 120.0
+    assert contact_moment(h, 3.0, dashpot.arrays.joint_tables[0], 1) == 120.0
     traj = kicked(model, 0.5, 0.3, sample_rate=1e5)
     nd = model.layout.n_dof
     delta = traj.y[:, 3] - traj.y[:, 2]

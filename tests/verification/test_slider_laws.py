@@ -125,7 +125,7 @@ def test_the_slider_dissipates_its_work(joint):
     nd = model.layout.n_dof
     changes = _with_end(traj)
     assert len(changes) > 6
-    strength = p.joint_params[0] if joint["law"] == "friction" else p.joint_params[3]
+    strength = p.joint_parameters[0][0] if joint["law"] == "friction" else p.joint_parameters[0][3]
     work = 0.0
     for (_, region, d0), (_, _, d1) in zip(changes, changes[1:], strict=False):
         if mode_of(region) != 0:
@@ -140,11 +140,11 @@ def test_the_slider_dissipates_its_work(joint):
             m_h = slip_moment(
                 delta,
                 y[nd + 3] - y[nd + 2],
-                p.joint_params,
+                p.joint_parameters[0],
                 int(traj.region[i]),
                 float(traj.joint_memory[i]),
             )
-            e += 0.5 * m_h**2 / p.joint_params[2]
+            e += 0.5 * m_h**2 / p.joint_parameters[0][2]
         energy.append(e)
     lost = energy[0] - energy[1]
     assert lost > 0.0
@@ -172,7 +172,7 @@ def _friction_reference(y0, t_end, dt, p, mode, every):
     y = y0.copy()
     out[0] = y
     t = 0.0
-    m_s = p.joint_params[1]
+    m_s = p.joint_parameters[0][1]
     switches = 0
     for k in range(n_steps):
         remaining = dt
@@ -259,12 +259,12 @@ def _return_mapping_reference(y0, s0, t_end, dt, p, every):
     y = y0.copy()
     s = s0
     out[0] = y
-    reach = p.joint_params[3] / p.joint_params[2]
+    reach = p.joint_parameters[0][3] / p.joint_parameters[0][2]
     t = 0.0
     for k in range(n_steps):
         y = _rk4_step(t, y, dt, p, 1 << 20, s)  # EXACT: the clipped law
         t += dt
-        delta = y[3] - y[2] - p.joint_offset
+        delta = y[3] - y[2] - p.joint_offsets[0]
         s = delta - min(max(delta - s, -reach), reach)
         if (k + 1) % every == 0:
             out[(k + 1) // every] = y

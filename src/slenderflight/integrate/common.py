@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from slenderflight.atmosphere import wind_at
-from slenderflight.dynamics import rhs
+from slenderflight.dynamics import joint_deflection, joint_rate, rhs
 from slenderflight.integrate import APOGEE, FIRST_BOUNDARY, GROUND, VALIDITY
 from slenderflight.integrate.dop853_tables import INTERPOLATOR_POWER
 from slenderflight.integrate.hold import stuck_moment
@@ -109,9 +109,10 @@ def apogee_buffers(n):
 
 @njit(cache=True)
 def validity_margin(y, p, limits):
-    """``1 - max(|delta| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``, where
-    ``delta`` is the joint deflection from its neutral (offset) angle and ``alpha_j`` is taken
-    only while the joint moves faster than 1 m/s.
+    """``1 - max(|delta_k| / limit, |alpha_j| / limit, |tip_j| / (ratio L_j))``, where
+    ``delta_k`` is joint k's deflection from its neutral (offset) angle and ``alpha_j`` is
+    taken (at section j's clamp point, the reference point's air velocity plus the chain's)
+    only while it moves faster than 1 m/s.
 
     Negative outside the limits and -1 for a non-finite state.
     """
@@ -119,14 +120,29 @@ def validity_margin(y, p, limits):
         if not math.isfinite(y[i]):
             return -1.0
     nd = y.size // 2
-    worst = abs(y[3] - y[2] - p.joint_offset) / limits[0]
+    n_sec = p.n_modes.size
+    worst = 0.0
+    for k in range(n_sec - 1):
+        worst = max(worst, abs(joint_deflection(y, p, k)) / limits[0])
     vx = y[nd]  # through the air: the angle of attack is the aerodynamics' own
     if p.wind_on > 0.0:
         vx = y[nd] - wind_at(y[1], p.wind_altitude, p.wind_speed)
     vy = y[nd + 1]
-    off = 4
-    for j in range(2):
+    off = 2 + n_sec
+    for j in range(n_sec):
         th = y[2 + j]
+        if j >= 2:  # hung on the tip of section j - 1: its rate moves the clamp point
+            i = j - 1
+            thi = y[2 + i]
+            li = p.side[i] * p.length[i]
+            u_tip = 0.0
+            ud_tip = 0.0
+            for m in range(p.n_modes[i]):
+                u_tip += p.tip_phi[i, m] * y[off - p.n_modes[i] + m]
+                ud_tip += p.tip_phi[i, m] * y[nd + off - p.n_modes[i] + m]
+            ci, si = math.cos(thi), math.sin(thi)
+            vx += y[nd + 2 + i] * (-li * si - u_tip * ci) - ud_tip * si
+            vy += y[nd + 2 + i] * (li * ci - u_tip * si) + ud_tip * ci
         u_ax = vx * math.cos(th) + vy * math.sin(th)
         v_n = -vx * math.sin(th) + vy * math.cos(th)
         if u_ax * u_ax + v_n * v_n > 1.0:
@@ -140,11 +156,12 @@ def validity_margin(y, p, limits):
 
 
 @njit(cache=True)
-def event_values(t, y, ctx, p, limits, levels, offset):
+def event_values(t, y, ctx, p, limits, levels):
     """All event functions at time ``t`` and state ``y`` (indices as in
-    :mod:`slenderflight.integrate`). ``levels`` holds the joint law's watched events
-    (:func:`slenderflight.joints.law.watch_into`): row 0 their levels, row 1 their kinds;
-    ``ctx`` is ``(thrust_on, region, memory)``, which a stuck joint's break-away needs."""
+    :mod:`slenderflight.integrate`). ``levels`` holds the joint laws' watched events
+    (:func:`slenderflight.joints.law.watch_into`): row 0 their levels, row 1 their kinds,
+    row 2 their joints; ``ctx`` is ``(thrust_on, region, memory)`` (per joint, or one for
+    all), which a stuck joint's break-away needs."""
     nd = y.size // 2
     n_watch = levels.shape[1]
     g = np.empty(FIRST_BOUNDARY + n_watch)
@@ -153,12 +170,13 @@ def event_values(t, y, ctx, p, limits, levels, offset):
     g[APOGEE] = y[nd + 1]
     for b in range(n_watch):
         kind = levels[1, b]
+        k = int(levels[2, b])
         if kind == DEFLECTION:
-            g[FIRST_BOUNDARY + b] = y[3] - y[2] - offset - levels[0, b]
+            g[FIRST_BOUNDARY + b] = joint_deflection(y, p, k) - levels[0, b]
         elif kind == RATE:
-            g[FIRST_BOUNDARY + b] = y[nd + 3] - y[nd + 2] - levels[0, b]
+            g[FIRST_BOUNDARY + b] = joint_rate(y, p, k) - levels[0, b]
         else:  # STICK: the moment holding the stuck joint against the static one
-            m_star = stuck_moment(t, y, ctx[0], p, ctx[1], ctx[2])
+            m_star = stuck_moment(t, y, ctx[0], p, ctx[1], ctx[2], k)
             g[FIRST_BOUNDARY + b] = abs(m_star) - levels[0, b]
     return g
 
@@ -196,7 +214,7 @@ def any_crossed(g_old, g_new, direction):
 
 
 @njit(cache=True)
-def locate(e, kind, dense, y_old, g0, g1, h, t, ctx, p, limits, levels, offset, x_lo=0.0, x_hi=1.0):
+def locate(e, kind, dense, y_old, g0, g1, h, t, ctx, p, limits, levels, x_lo=0.0, x_hi=1.0):
     """Fraction of the step where event ``e`` crosses (Illinois) in ``[x_lo, x_hi]``, on the
     far side; ``g0`` and ``g1`` are the event function at ``x_lo`` and ``x_hi``.
 
@@ -215,7 +233,7 @@ def locate(e, kind, dense, y_old, g0, g1, h, t, ctx, p, limits, levels, offset, 
             break
         x = _secant(lo, flo, hi, fhi)
         y_x = state_at(kind, dense, y_old, x)
-        fx = event_values(t + x * h, y_x, ctx, p, limits, levels, offset)[e]
+        fx = event_values(t + x * h, y_x, ctx, p, limits, levels)[e]
         lo, flo, hi, fhi, side = _narrow(lo, flo, hi, fhi, x, fx, side, near_positive)
     return hi
 
@@ -252,17 +270,18 @@ def _narrow(lo, flo, hi, fhi, x, fx, side, start_positive):
 
 
 @njit(cache=True)
-def _approach(y, e, direction, levels, offset):
-    """``(a, a_dot)`` of boundary event ``e`` at state ``y``: ``a = d (delta - level)`` is
-    negative on the side the boundary is watched from and reaches 0 at the crossing."""
-    nd = y.size // 2
+def _approach(y, e, direction, levels, p):
+    """``(a, a_dot)`` of boundary event ``e`` at state ``y``: ``a = d (delta - level)`` (the
+    event's joint's deflection) is negative on the side the boundary is watched from and
+    reaches 0 at the crossing."""
     d = direction[e]
     b = e - FIRST_BOUNDARY
-    return d * (y[3] - y[2] - offset - levels[0, b]), d * (y[nd + 3] - y[nd + 2])
+    k = int(levels[2, b])
+    return d * (joint_deflection(y, p, k) - levels[0, b]), d * joint_rate(y, p, k)
 
 
 @njit(cache=True)
-def may_graze(y, y_new, direction, levels, offset, g_old, g_new):
+def may_graze(y, y_new, direction, levels, p, g_old, g_new):
     """True when a watched boundary may have been crossed in the step without the sign
     change that :func:`any_crossed` tests: approached at the start and left at the end while
     both ends stay on the near side (an extremum of the deflection inside the step, which
@@ -276,8 +295,8 @@ def may_graze(y, y_new, direction, levels, offset, g_old, g_new):
             if b0 > 0.0 or (b0 == 0.0 and b1 > 0.0):
                 return True
             continue
-        a0, r0 = _approach(y, e, direction, levels, offset)
-        a1, r1 = _approach(y_new, e, direction, levels, offset)
+        a0, r0 = _approach(y, e, direction, levels, p)
+        a1, r1 = _approach(y_new, e, direction, levels, p)
         if a0 < 0.0 and a1 < 0.0 and r0 > 0.0 and r1 < 0.0:
             return True
         if a0 > 0.0 or (a0 == 0.0 and (r0 > 0.0 or a1 > 0.0)):
@@ -286,7 +305,7 @@ def may_graze(y, y_new, direction, levels, offset, g_old, g_new):
 
 
 @njit(cache=True)
-def _extremum(e, kind, dense, y_old, h, t, direction, levels, offset, r0, r1):
+def _extremum(e, kind, dense, y_old, h, t, direction, levels, p, r0, r1):
     """Fraction of the step where the rate of boundary event ``e``'s approach function
     changes sign between ``r0`` (at 0) and ``r1`` (at 1), on the continuous extension
     (Illinois), and the approach function there."""
@@ -299,19 +318,17 @@ def _extremum(e, kind, dense, y_old, h, t, direction, levels, offset, r0, r1):
         if hi - lo <= tol:
             break
         x = _secant(lo, flo, hi, fhi)
-        fx = _approach(state_at(kind, dense, y_old, x), e, direction, levels, offset)[1]
+        fx = _approach(state_at(kind, dense, y_old, x), e, direction, levels, p)[1]
         lo, flo, hi, fhi, side = _narrow(lo, flo, hi, fhi, x, fx, side, rising)
-    a_lo = _approach(state_at(kind, dense, y_old, lo), e, direction, levels, offset)[0]
-    a_hi = _approach(state_at(kind, dense, y_old, hi), e, direction, levels, offset)[0]
+    a_lo = _approach(state_at(kind, dense, y_old, lo), e, direction, levels, p)[0]
+    a_hi = _approach(state_at(kind, dense, y_old, hi), e, direction, levels, p)[0]
     if rising:  # a maximum
         return (lo, a_lo) if a_lo >= a_hi else (hi, a_hi)
     return (lo, a_lo) if a_lo <= a_hi else (hi, a_hi)
 
 
 @njit(cache=True)
-def boundary_crossing(
-    e, kind, dense, y, y_new, h, t, ctx, p, limits, levels, offset, direction, g0, g1
-):
+def boundary_crossing(e, kind, dense, y, y_new, h, t, ctx, p, limits, levels, direction, g0, g1):
     """Fraction of the step at which boundary event ``e`` is crossed, or -1.
 
     With ``a = d (delta - level)`` (negative on the side the boundary is watched from):
@@ -336,18 +353,18 @@ def boundary_crossing(
         b0, b1 = d * g0, d * g1
         if b0 < 0.0:
             if b1 >= 0.0:
-                return locate(e, kind, dense, y, g0, g1, h, t, ctx, p, limits, levels, offset)
+                return locate(e, kind, dense, y, g0, g1, h, t, ctx, p, limits, levels)
             return -1.0
         if b0 > 0.0 or b1 > 0.0:
             return 0.0
         return -1.0
-    a0, r0 = _approach(y, e, direction, levels, offset)
-    a1, r1 = _approach(y_new, e, direction, levels, offset)
+    a0, r0 = _approach(y, e, direction, levels, p)
+    a1, r1 = _approach(y_new, e, direction, levels, p)
     if a0 < 0.0:
         if a1 >= 0.0:
-            return locate(e, kind, dense, y, d * a0, d * a1, h, t, ctx, p, limits, levels, offset)
+            return locate(e, kind, dense, y, d * a0, d * a1, h, t, ctx, p, limits, levels)
         if r0 > 0.0 and r1 < 0.0:
-            x_peak, a_peak = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
+            x_peak, a_peak = _extremum(e, kind, dense, y, h, t, direction, levels, p, r0, r1)
             if a_peak >= 0.0:
                 return locate(
                     e,
@@ -362,7 +379,6 @@ def boundary_crossing(
                     p,
                     limits,
                     levels,
-                    offset,
                     0.0,
                     x_peak,
                 )
@@ -375,12 +391,10 @@ def boundary_crossing(
         return -1.0
     if r1 <= 0.0:  # no single minimum to bracket from: at once
         return 0.0
-    x_low, a_low = _extremum(e, kind, dense, y, h, t, direction, levels, offset, r0, r1)
+    x_low, a_low = _extremum(e, kind, dense, y, h, t, direction, levels, p, r0, r1)
     if a_low >= 0.0:
         return 0.0
-    return locate(
-        e, kind, dense, y, d * a_low, d * a1, h, t, ctx, p, limits, levels, offset, x_low, 1.0
-    )
+    return locate(e, kind, dense, y, d * a_low, d * a1, h, t, ctx, p, limits, levels, x_low, 1.0)
 
 
 @njit(cache=True)
@@ -406,7 +420,6 @@ def after_step(
     p,
     limits,
     levels,
-    offset,
 ):
     """Record the apogees and samples of the accepted step ``t -> t_new`` (``h_step = t_new -
     t``) and find its first terminal event.
@@ -448,7 +461,6 @@ def after_step(
                     p,
                     limits,
                     levels,
-                    offset,
                     direction,
                     g_old[e],
                     g_new[e],
@@ -456,9 +468,7 @@ def after_step(
                 if x < 0.0:
                     continue
             elif crossed(e, g_old[e], g_new[e], direction[e]):
-                x = locate(
-                    e, kind, dense, y, g_old[e], g_new[e], h_step, t, ctx, p, limits, levels, offset
-                )
+                x = locate(e, kind, dense, y, g_old[e], g_new[e], h_step, t, ctx, p, limits, levels)
             else:
                 continue
             t_e = t + x * h_step
@@ -478,7 +488,6 @@ def after_step(
                 p,
                 limits,
                 levels,
-                offset,
             )
             t_e = t + x * h_step
             if t_e <= t_hit and n_apo < MAX_APOGEES:

@@ -51,8 +51,8 @@ def run_segment(
     joint law the segment holds (:func:`slenderflight.joints.joint_moment`).
     """
     out, k_start = sample_rows(samples, t0, np.size(y0), out)
-    # the watched deflection levels (row 1: their kind, DEFLECTION = 0)
-    levels = np.zeros((2, len(watch)))
+    # the watched deflection levels (row 1: their kind, DEFLECTION = 0; row 2: their joint)
+    levels = np.zeros((3, len(watch)))
     levels[0] = [b[0] for b in watch]
     directions = np.array([float(b[1]) for b in watch])
     res = KERNELS[method](
@@ -70,7 +70,6 @@ def run_segment(
         limits,
         levels,
         directions,
-        float(model.arrays.joint_offset),
         int(max_steps),
         int(region),
         0.0,

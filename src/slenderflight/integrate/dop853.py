@@ -150,16 +150,16 @@ def integrate_segment(
     limits,
     levels,
     directions,
-    offset,
     max_steps,
     region,
     memory,
     stiff_after=0,
 ):
-    """Integrate from ``t0`` to ``t_bound`` or the first terminal event, the joint held in
-    ``region``'s law (:func:`slenderflight.joints.joint_moment`) with the law's ``memory``.
-    ``levels`` (row 0 the levels, row 1 the kinds) and ``directions`` are the joint law's
-    watched events (:func:`slenderflight.joints.law.watch_into`).
+    """Integrate from ``t0`` to ``t_bound`` or the first terminal event, each joint held in
+    its ``region``'s law (:func:`slenderflight.joints.joint_moment`) with its law's
+    ``memory`` (arrays, one per joint, or one value for all). ``levels`` (row 0 the levels,
+    row 1 the kinds, row 2 the joints) and ``directions`` are the joint laws' watched events
+    (:func:`slenderflight.joints.law.watch_into`).
 
     With ``stiff_after > 0`` Hairer's stiffness test runs after every accepted step
     (``h * |lambda| ~ h |f(y_new) - f(y_12)| / |y_new - y_12|`` above 6.1, the stability
@@ -193,7 +193,7 @@ def integrate_segment(
     else:
         h = initial_step(t, y, f, thrust_on, p, rtol, atol, span, 7, region, memory)
         n_rhs += 1
-    g_old = event_values(t, y, ctx, p, limits, levels, offset)
+    g_old = event_values(t, y, ctx, p, limits, levels)
     steps = 0
     stiff_count = 0
     non_stiff = 0
@@ -238,10 +238,10 @@ def integrate_segment(
                 non_stiff += 1
                 if non_stiff == NON_STIFF_RESET:
                     stiff_count = 0
-        g_new = event_values(t_new, y_new, ctx, p, limits, levels, offset)
+        g_new = event_values(t_new, y_new, ctx, p, limits, levels)
         has_sample = k_sample < samples.size and samples[k_sample] <= t_new
         crossing = any_crossed(g_old, g_new, direction) or may_graze(
-            y, y_new, direction, levels, offset, g_old, g_new
+            y, y_new, direction, levels, p, g_old, g_new
         )
         big_f = no_dense
         if has_sample or crossing:
@@ -269,7 +269,6 @@ def integrate_segment(
             p,
             limits,
             levels,
-            offset,
         )
         if hit >= 0:
             y_hit = state_at(DOP853_DENSE, big_f, y, x_hit)

@@ -32,6 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from slenderflight.dynamics import joint_deflection, joint_rate, joint_seat
 from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, dop853, radau
 from slenderflight.integrate.common import MAX_APOGEES
 from slenderflight.integrate.hold import held, stuck_moment
@@ -74,35 +75,65 @@ def restart_step(span):
 
 
 @njit(cache=True)
-def joint_region(y, p, region):
-    """The joint law's region of state ``y`` (deflection from the neutral angle and its
-    rate), keeping what the law keeps through a restart from ``region`` (a slider's mode)."""
-    nd = y.size // 2
-    delta = y[3] - y[2] - p.joint_offset
-    rate = y[nd + 3] - y[nd + 2]
-    return law_region(p.joint_kind, delta, rate, p.joint_table, p.joint_params, region)
+def joint_region(y, p, region, joint=0):
+    """Joint ``joint``'s law's region of state ``y`` (deflection from the neutral angle and
+    its rate), keeping what the law keeps through a restart from ``region`` (a slider's
+    mode)."""
+    return law_region(
+        p.joint_kinds[joint],
+        joint_deflection(y, p, joint),
+        joint_rate(y, p, joint),
+        p.joint_tables[joint],
+        p.joint_parameters[joint],
+        region,
+    )
 
 
 @njit(cache=True)
 def initial_region(y, p, thrust_on):
-    """The joint law's region and memory at the flight's start: its ``initial`` from the
-    region of the state and the moment that would hold the joint there."""
-    nd = y.size // 2
-    spring = joint_region(y, p, EXACT)
-    hold = stuck_moment(0.0, y, thrust_on, p, spring, 0.0)
-    delta = y[3] - y[2] - p.joint_offset
-    rate = y[nd + 3] - y[nd + 2]
-    return law_initial(p.joint_kind, delta, rate, hold, p.joint_table, p.joint_params, spring)
+    """The joint laws' regions and memories at the flight's start (arrays, one per joint):
+    each law's ``initial`` from the region of the state and the moment that would hold the
+    joint there (the others in the regions of the state)."""
+    n_j = p.n_modes.size - 1
+    springs = np.empty(n_j, dtype=np.int64)
+    for k in range(n_j):
+        springs[k] = joint_region(y, p, EXACT, k)
+    regions = springs.copy()
+    memories = np.zeros(n_j)
+    for k in range(n_j):
+        hold = stuck_moment(0.0, y, thrust_on, p, springs, 0.0, k)
+        regions[k], memories[k] = law_initial(
+            p.joint_kinds[k],
+            joint_deflection(y, p, k),
+            joint_rate(y, p, k),
+            hold,
+            p.joint_tables[k],
+            p.joint_parameters[k],
+            springs[k],
+        )
+    return regions, memories
 
 
 @njit(cache=True)
-def _record(ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y, ev_memory, memory):
+def _record(ev, n_ev, t, kind, joint, regions, y, memories):
+    """Record an event: its time, kind, the joint that switched (-1: none), every joint's
+    region and memory after it, and the state."""
+    ev_t, ev_kind, ev_joint, ev_region, ev_y, ev_memory = ev
     ev_t[n_ev] = t
     ev_kind[n_ev] = kind
-    ev_region[n_ev] = region
+    ev_joint[n_ev] = joint
+    ev_region[n_ev] = regions
     ev_y[n_ev] = y
-    ev_memory[n_ev] = memory
+    ev_memory[n_ev] = memories
     return n_ev + 1
+
+
+@njit(cache=True)
+def _zero_joint_rate(y, p, k):
+    """Set joint ``k``'s deflection rate in ``y`` exactly to zero (its forward pitch rate
+    to its aft side's)."""
+    nd = y.size // 2
+    y[nd + 3 + k] = joint_seat(y, p, k, nd)
 
 
 @njit(cache=True)
@@ -147,11 +178,7 @@ def fly(
     out_y,
     limits,
     max_switches,
-    ev_t,
-    ev_kind,
-    ev_region,
-    ev_y,
-    ev_memory,
+    ev,
     n_ev,
     max_steps,
     max_evaluations,
@@ -159,12 +186,20 @@ def fly(
 ):
     """Fly from ``(t, y)`` until the flight ends or a pause; see the module docstring.
 
-    ``thrust_on`` (1.0 or 0.0), ``region`` and ``memory`` (the joint law's region code and
-    memory: :mod:`slenderflight.joints.law`), ``n_switches``, ``first_step`` (0: the
-    kernel's own initial step) and ``mode`` (with AUTO: EXPLICIT, IMPLICIT or
-    EXPLICIT_ONLY for the current segment; 0 otherwise) are the state between segments.
-    Samples go into ``out_y`` from row ``k_sample`` on; events into ``ev_*`` from index
+    ``thrust_on`` (1.0 or 0.0), ``region`` and ``memory`` (arrays: each joint law's region
+    code and memory, :mod:`slenderflight.joints.law`), ``n_switches`` (of all joints
+    together), ``first_step`` (0: the kernel's own initial step) and ``mode`` (with AUTO:
+    EXPLICIT, IMPLICIT or EXPLICIT_ONLY for the current segment; 0 otherwise) are the state
+    between segments. Samples go into ``out_y`` from row ``k_sample`` on; events into the
+    arrays of ``ev`` (``t, kind, joint, region (n, J), y, memory (n, J)``) from index
     ``n_ev`` on.
+
+    Every joint's law watches its events; the segment ends at the first of them all, and
+    only that joint switches at the restart. Another joint's boundary crossed later in the
+    same step is found again from the restart, with the first joint's new law in force, so
+    the joints switch in time order; one already on or past its boundary at the restart
+    switches at once (the crossing rules of :func:`slenderflight.integrate.common.
+    boundary_crossing`).
 
     With AUTO each segment starts with DOP853 and its stiffness test. When the test says
     the step is held by stability, Radau flies a trial of ``TRIAL_STEPS`` steps; if it
@@ -185,14 +220,19 @@ def fly(
     FAILED); ``n_rhs`` counts the evaluations of this call, ``n_implicit`` the segments
     this call handed to Radau after a trial.
     """
-    offset = p.joint_offset
-    kind_law = p.joint_kind
-    table = p.joint_table
-    params = p.joint_params
-    levels = np.empty(MAX_EVENTS_PER_JOINT)
-    directions = np.empty(MAX_EVENTS_PER_JOINT)
-    kinds = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
-    nexts = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
+    n_j = p.n_modes.size - 1
+    region = region.copy()
+    memory = memory.copy()
+    room = MAX_EVENTS_PER_JOINT * max(n_j, 1)
+    levels = np.empty(room)
+    directions = np.empty(room)
+    kinds = np.empty(room, dtype=np.int64)
+    nexts = np.empty(room, dtype=np.int64)
+    joints = np.empty(room, dtype=np.int64)
+    lv = np.empty(MAX_EVENTS_PER_JOINT)
+    dr = np.empty(MAX_EVENTS_PER_JOINT)
+    kd = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
+    nx = np.empty(MAX_EVENTS_PER_JOINT, dtype=np.int64)
     n_rhs = 0
     n_implicit = 0
     if mode == TRIAL:  # a trial is not resumed: the segment starts afresh
@@ -201,7 +241,7 @@ def fly(
     code = RUNNING
     h_out = first_step  # the first step of the call that resumes
     while code == RUNNING:
-        if n_ev + EVENTS_PER_SEGMENT > ev_t.size:
+        if n_ev + EVENTS_PER_SEGMENT > ev[0].size:
             code = EVENTS_FULL
         elif n_rhs >= max_evaluations and mode != TRIAL:
             code = PAUSED
@@ -211,14 +251,32 @@ def fly(
             h_out = first_step
             break
         t_bound = burn if (thrust_on > 0.0 and burn < t_max) else t_max
-        watched_region = region
-        n_watch = law_watch(
-            kind_law, region, table, params, memory, levels, directions, kinds, nexts
-        )
-        watched = np.empty((2, n_watch))
+        watched_region = region.copy()
+        n_watch = 0
+        for k in range(n_j):
+            count = law_watch(
+                p.joint_kinds[k],
+                region[k],
+                p.joint_tables[k],
+                p.joint_parameters[k],
+                memory[k],
+                lv,
+                dr,
+                kd,
+                nx,
+            )
+            for i in range(count):
+                levels[n_watch] = lv[i]
+                directions[n_watch] = dr[i]
+                kinds[n_watch] = kd[i]
+                nexts[n_watch] = nx[i]
+                joints[n_watch] = k
+                n_watch += 1
+        watched = np.empty((3, n_watch))
         for b in range(n_watch):
             watched[0, b] = levels[b]
             watched[1, b] = kinds[b]
+            watched[2, b] = joints[b]
         implicit = method == RADAU or (method == AUTO and (mode == TRIAL or mode == IMPLICIT))
         args = (
             t,
@@ -235,7 +293,6 @@ def fly(
             limits,
             watched,
             directions[:n_watch].copy(),
-            offset,
             TRIAL_STEPS if mode == TRIAL else max_steps,
             region,
             memory,
@@ -248,26 +305,12 @@ def fly(
         k_sample, n_apo, apo_t, apo_y, event, t_end, y_end, seg_rhs, seg_code, last_h = res
         n_rhs += seg_rhs
         for a in range(n_apo):
-            n_ev = _record(
-                ev_t,
-                ev_kind,
-                ev_region,
-                ev_y,
-                n_ev,
-                apo_t[a],
-                EV_APOGEE,
-                region,
-                apo_y[a],
-                ev_memory,
-                memory,
-            )
+            n_ev = _record(ev, n_ev, apo_t[a], EV_APOGEE, -1, region, apo_y[a], memory)
         t = t_end
         y = y_end.copy()
         h_out = last_h
         if seg_code == 1:
-            n_ev = _record(
-                ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_FAILED, region, y, ev_memory, memory
-            )
+            n_ev = _record(ev, n_ev, t, EV_FAILED, -1, region, y, memory)
             code = FAILED
         elif seg_code == 3:  # DOP853 held by stability: try Radau on the rest of the segment
             explicit_rate = (t - seg_t0) / max(n_rhs - seg_rhs0, 1)
@@ -287,49 +330,36 @@ def fly(
             code = PAUSED
         elif event == GROUND or event == VALIDITY:
             kind = EV_IMPACT if event == GROUND else EV_LIMIT
-            n_ev = _record(
-                ev_t, ev_kind, ev_region, ev_y, n_ev, t, kind, region, y, ev_memory, memory
-            )
+            n_ev = _record(ev, n_ev, t, kind, -1, region, y, memory)
             code = IMPACT if event == GROUND else LIMIT
         else:  # a restart: a contact or burn-out; the next segment starts with DOP853 again
             mode = EXPLICIT
             seg_t0, seg_rhs0 = t, n_rhs
             if event >= FIRST_BOUNDARY:
                 b = event - FIRST_BOUNDARY
-                region = nexts[b]
-                if region == DECIDE:  # the law decides, knowing the moment that would hold it
-                    hold = stuck_moment(t, y, thrust_on, p, watched_region, memory)
-                    region, memory = law_decide(
-                        kind_law,
+                k = joints[b]
+                entered = nexts[b]
+                if entered == DECIDE:  # the law decides, knowing the moment that would hold it
+                    hold = stuck_moment(t, y, thrust_on, p, watched_region, memory, k)
+                    entered, memory[k] = law_decide(
+                        p.joint_kinds[k],
                         kinds[b],
-                        watched_region,
-                        y[3] - y[2] - offset,
+                        watched_region[k],
+                        joint_deflection(y, p, k),
                         hold,
-                        table,
-                        params,
-                        memory,
+                        p.joint_tables[k],
+                        p.joint_parameters[k],
+                        memory[k],
                     )
-                caught = law_held(kind_law, region, params)
+                region[k] = entered
+                caught = law_held(p.joint_kinds[k], entered, p.joint_parameters[k])
                 if caught:
-                    y = held(t, y, thrust_on, p, region, memory)
+                    y = held(t, y, thrust_on, p, region, memory, k)
                 if kinds[b] == STICK or caught:
                     # held, or breaking away from held: the relative rate is exactly zero
                     # (no round-off of the wrong sign for the slide's rate event to see)
-                    nd = y.size // 2
-                    y[nd + 3] = y[nd + 2]
-                n_ev = _record(
-                    ev_t,
-                    ev_kind,
-                    ev_region,
-                    ev_y,
-                    n_ev,
-                    t,
-                    EV_CONTACT,
-                    region,
-                    y,
-                    ev_memory,
-                    memory,
-                )
+                    _zero_joint_rate(y, p, k)
+                n_ev = _record(ev, n_ev, t, EV_CONTACT, k, region, y, memory)
                 first_step = restart_step(t_bound - t)
                 n_switches += 1
                 if n_switches > max_switches:
@@ -337,25 +367,12 @@ def fly(
                     h_out = first_step
             elif thrust_on > 0.0 and t_bound == burn and burn < t_max:  # burn-out
                 thrust_on = 0.0
-                region = joint_region(y, p, region)
-                n_ev = _record(
-                    ev_t,
-                    ev_kind,
-                    ev_region,
-                    ev_y,
-                    n_ev,
-                    t,
-                    EV_BURNOUT,
-                    region,
-                    y,
-                    ev_memory,
-                    memory,
-                )
+                for k in range(n_j):
+                    region[k] = joint_region(y, p, region[k], k)
+                n_ev = _record(ev, n_ev, t, EV_BURNOUT, -1, region, y, memory)
                 first_step = restart_step(t_max - t)
             else:  # max_time
-                n_ev = _record(
-                    ev_t, ev_kind, ev_region, ev_y, n_ev, t, EV_END, region, y, ev_memory, memory
-                )
+                n_ev = _record(ev, n_ev, t, EV_END, -1, region, y, memory)
                 code = MAX_TIME
     return _out(
         code,

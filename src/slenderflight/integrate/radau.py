@@ -280,7 +280,6 @@ def integrate_segment(
     limits,
     levels,
     directions,
-    offset,
     max_steps,
     region,
     memory,
@@ -317,7 +316,7 @@ def integrate_segment(
     y_old = y
     h_old = 1.0
     z0 = np.zeros((3, n))
-    g_old = event_values(t, y, ctx, p, limits, levels, offset)
+    g_old = event_values(t, y, ctx, p, limits, levels)
     steps = 0
     while t < t_bound:
         steps += 1
@@ -424,7 +423,7 @@ def integrate_segment(
             dense[k] = P[0, k] * z[0] + P[1, k] * z[1] + P[2, k] * z[2]
         have_dense = True
         t_old, y_old, h_old = t, y, h
-        g_new = event_values(t_new, y_new, ctx, p, limits, levels, offset)
+        g_new = event_values(t_new, y_new, ctx, p, limits, levels)
         k_sample, n_apo, hit, t_hit, x_hit = after_step(
             COLLOCATION,
             dense,
@@ -437,7 +436,7 @@ def integrate_segment(
             g_new,
             direction,
             any_crossed(g_old, g_new, direction)
-            or may_graze(y, y_new, direction, levels, offset, g_old, g_new),
+            or may_graze(y, y_new, direction, levels, p, g_old, g_new),
             samples,
             k_sample,
             out_y,
@@ -448,7 +447,6 @@ def integrate_segment(
             p,
             limits,
             levels,
-            offset,
         )
         if hit >= 0:
             y_hit = collocation_state(dense, y, x_hit)

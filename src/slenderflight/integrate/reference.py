@@ -62,7 +62,7 @@ def run_segment(
     apogee.terminal, apogee.direction = False, -1.0
     events = [ground, validity, apogee]
     for level, direction, _ in watch:
-        events.append(_boundary(level, direction, p.joint_offset))
+        events.append(_boundary(level, direction, p.joint_offsets[0]))
     out, k_start = sample_rows(samples, t0, len(y0), out)
     inside = samples[k_start : int(np.searchsorted(samples, t_bound, side="right"))]
     t_eval = inside if inside.size and inside[-1] == t_bound else np.append(inside, t_bound)

@@ -29,6 +29,10 @@ the deflection"; *memory* a float the law keeps between events):
 * ``initial(delta, rate, hold, table, params, spring) -> (region, memory)``: the region and
   memory the flight starts in, ``spring = region(..., EXACT)``.
 
+**Case fields**: ``fields``, a subclass of :class:`slenderflight.joints.fields.JointFields`
+whose ``law`` is ``Literal[name]``: the ``[joint]`` keys of the law with their bounds and
+checks; the case schema is the union of every law's.
+
 **Python part**: ``pack`` (the case's fields to ``(table, params)``; ``inertia()`` gives the
 vehicle's inertia about the joint, for a restitution), ``states`` (the linearisation's
 bounds: names to regions), ``tangent`` (a region's stiffness and dashpot),
@@ -58,6 +62,9 @@ class JointLaw:
     """One joint law (see the module doc)."""
 
     name: str
+    #: the case fields (a :class:`slenderflight.joints.fields.JointFields` whose ``law`` is
+    #: ``Literal[name]``)
+    fields: type
     # compiled
     moment: Callable
     energy: Callable

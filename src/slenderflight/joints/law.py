@@ -24,9 +24,10 @@ Hunt-Crossley term ``lambda_i * p * rate`` with ``p`` the penetration past the h
 edge, so that its moment starts from zero at the contact's start. Both are zero in the home
 region, except for a linear spring, whose one region is always in contact.
 
-Everything is read from one table (rows ``BREAKS`` ... ``HUNT``, ``m + 1`` columns) built by
-:func:`slenderflight.joints.piecewise.PiecewiseLinear.table`; its last ``BREAKS`` column
-holds the home region's index.
+Everything is read from one table (rows ``BREAKS`` ... ``SIZE``, ``m + 1`` columns in use,
+any more zero padding) built by :func:`slenderflight.joints.piecewise.PiecewiseLinear.table`;
+its last ``BREAKS`` column in use holds the home region's index, ``SIZE`` the number of
+columns in use.
 
 **Laws with a slider** (``slip``, the array ``[M_c, M_s, k_h, M_y]``): Coulomb friction in
 parallel with the spring (``M_c > 0``: kinetic moment ``M_c``, static ``M_s``), or a
@@ -51,9 +52,10 @@ from numba import njit
 LOWER, SLACK, UPPER = -1, 0, 1
 #: the law as a function of the deflection alone (no region held): linearisation, energy
 EXACT = 1 << 20
-#: rows of the law table
-BREAKS, SLOPE, X_REF, M_REF, E_REF, DASHPOT, HUNT = range(7)
-N_ROWS = 7
+#: rows of the law table; ``SIZE`` holds the number of regions in its first column (a
+#: chain's tables are zero-padded to the largest, so nothing reads the table's shape)
+BREAKS, SLOPE, X_REF, M_REF, E_REF, DASHPOT, HUNT, SIZE = range(8)
+N_ROWS = 8
 #: entries of the slider array: friction's kinetic and static moments, the hysteretic
 #: element's stiffness and yield moment
 KINETIC, STATIC, HYSTERESIS_STIFFNESS, YIELD = range(4)
@@ -133,7 +135,13 @@ def slip_moment(delta, rate, slip, region, memory):
 @njit(cache=True)
 def home_index(law):
     """Index of the home region (code 0) among the table's columns."""
-    return int(law[BREAKS, law.shape[1] - 1])
+    return int(law[BREAKS, n_regions(law) - 1])
+
+
+@njit(cache=True)
+def n_regions(law):
+    """The number of regions of the table's law (its columns in use)."""
+    return int(law[SIZE, 0])
 
 
 @njit(cache=True)
@@ -143,7 +151,7 @@ def _column(delta, law, region):
     if region != EXACT:
         return region + home_index(law)
     i = 0
-    n_breaks = law.shape[1] - 1
+    n_breaks = n_regions(law) - 1
     while i < n_breaks and delta.real >= law[BREAKS, i]:
         i += 1
     return i
@@ -212,7 +220,7 @@ def joint_energy(delta, law):
 def region_of(delta, delta_rate, law):
     """Region code of a state; on a breakpoint the rate says which side it is entering (at
     rest on it: the side away from the home region, the contact side)."""
-    n_breaks = law.shape[1] - 1
+    n_breaks = n_regions(law) - 1
     home = home_index(law)
     i = 0
     while i < n_breaks and delta > law[BREAKS, i]:
@@ -227,8 +235,9 @@ def regions_of(delta: np.ndarray, delta_rate: np.ndarray, law: np.ndarray) -> np
     """:func:`region_of` over arrays of states (one NumPy pass; the same decisions)."""
     delta = np.asarray(delta, dtype=float)
     delta_rate = np.asarray(delta_rate, dtype=float)
-    breaks = law[BREAKS, :-1]
-    home = int(law[BREAKS, -1])
+    n = int(law[SIZE, 0])
+    breaks = law[BREAKS, : n - 1]
+    home = int(law[BREAKS, n - 1])
     i = np.searchsorted(breaks, delta, side="left")
     on = np.zeros(delta.shape, dtype=bool)
     inside = i < breaks.size
@@ -248,7 +257,7 @@ def watch_into(region, law, slip, memory, levels, directions, kinds, nexts):
     if stuck(region, slip):  # held: only its break-away
         levels[0], directions[0], kinds[0], nexts[0] = slip[STATIC], 1.0, STICK, DECIDE
         return 1
-    n_breaks = law.shape[1] - 1
+    n_breaks = n_regions(law) - 1
     i = spring + home_index(law)
     count = 0
     if i < n_breaks:

@@ -9,11 +9,15 @@ per distinct region: the law's bounds). :func:`law_of` reads a validated case's 
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
+from pydantic import Field, model_validator
 
 from slenderflight.joints import law as compiled
+from slenderflight.joints.fields import JointFields
 from slenderflight.joints.interface import JointLaw
 from slenderflight.joints.law import (
     BREAKS,
@@ -23,6 +27,7 @@ from slenderflight.joints.law import (
     HYSTERESIS_STIFFNESS,
     M_REF,
     N_ROWS,
+    SIZE,
     SLOPE,
     X_REF,
     YIELD,
@@ -33,6 +38,12 @@ from slenderflight.joints.law import (
     region_name,
     regions_of,
     spring_of,
+)
+from slenderflight.schema import (
+    MAX_JOINT_DAMPING,
+    FiniteFloat,
+    bounded,
+    field_error,
 )
 
 #: contact damping kinds
@@ -96,6 +107,7 @@ class PiecewiseLinear:
         table = np.zeros((N_ROWS, n))
         table[BREAKS, : n - 1] = b
         table[BREAKS, n - 1] = home
+        table[SIZE, 0] = n
         table[SLOPE] = k
         # each region's reference point is its edge nearer the home region (0 for home),
         # where its moment and energy are carried over from the region inside it
@@ -161,21 +173,10 @@ def freeplay(stiffness: float, half_width: float, inner_stiffness: float = 0.0):
 
 
 def law_of(joint) -> PiecewiseLinear:
-    """The piecewise-linear law of a validated :class:`slenderflight.case.Joint` (without
-    the restitution's dashpot, which needs the vehicle: see
-    :func:`slenderflight.assembly.assemble`)."""
-    if joint.rigid:
-        return PiecewiseLinear((), (0.0,))
-    if joint.law == "piecewise-linear":
-        law = PiecewiseLinear(
-            tuple(math.radians(b) for b in joint.breakpoints_deg),
-            tuple(float(k) for k in joint.stiffnesses),
-            float(joint.preload),
-            joint.contact,
-        )
-    else:
-        law = freeplay(joint.stiffness, joint.half_width_rad, joint.inner_stiffness)
-        law = PiecewiseLinear(law.breakpoints, law.stiffnesses, 0.0, joint.contact)
+    """The piecewise-linear law of a validated joint of the table family (without the
+    restitution's dashpot, which needs the vehicle: see :func:`pack`)."""
+    law = joint.spring()
+    law = PiecewiseLinear(law.breakpoints, law.stiffnesses, law.preload, joint.contact)
     return law.with_contact_damping([float(joint.contact_damping)] * law.n_regions)
 
 
@@ -189,8 +190,9 @@ def default_region(table: np.ndarray) -> int:
     """The region a linearisation takes by default: the one above the home region (the
     joint on its upper stop, "in contact"), else the one below it, or the home region of a
     linear spring."""
-    home = int(table[BREAKS, -1])
-    if table.shape[1] > home + 1:
+    n = int(table[SIZE, 0])
+    home = int(table[BREAKS, n - 1])
+    if n > home + 1:
         return 1
     return -1 if home > 0 else 0  # a stop below only
 
@@ -198,8 +200,9 @@ def default_region(table: np.ndarray) -> int:
 def tangent(table: np.ndarray, region: int) -> tuple[float, float]:
     """``(stiffness, dashpot)`` of region ``region``'s linear law: its slope and its
     contact dashpot (a Hunt-Crossley term is zero at the stop's edge, so it adds none)."""
-    i = int(region) + int(table[BREAKS, -1])
-    if not 0 <= i < table.shape[1]:
+    n = int(table[SIZE, 0])
+    i = int(region) + int(table[BREAKS, n - 1])
+    if not 0 <= i < n:
         raise ValueError(f"the joint law has no region {region}")
     return float(table[SLOPE, i]), float(table[DASHPOT, i])
 
@@ -233,6 +236,94 @@ def restitution_damping(e: float, stiffness: float, inertia: float) -> float:
     log_e = math.log(e)
     zeta = -log_e / math.sqrt(math.pi**2 + log_e**2)
     return 2.0 * zeta * math.sqrt(stiffness * inertia)
+
+
+# ---------------------------------------------------------------------------------------
+# The case fields the table-and-slider family shares
+# ---------------------------------------------------------------------------------------
+class ContactFields(JointFields):
+    """The fields of every law of the table family: the neutral angle, the viscous damping
+    and the contact damping on the stops. A law of the family gives its spring
+    (:meth:`spring`), whether it has a stop (:meth:`has_stop`) and its own checks
+    (:meth:`check_law`)."""
+
+    offset_deg: FiniteFloat = Field(
+        default=0.0, ge=-45.0, le=45.0, description="centre of the dead band [deg]"
+    )
+    damping: bounded(0.0, MAX_JOINT_DAMPING) = Field(
+        default=0.0, description="viscous damping [N m s/rad]"
+    )
+    contact: Literal["dashpot", "hunt-crossley"] = Field(
+        default="dashpot",
+        description="the contact damping's law on the stops: a dashpot c rate, or "
+        "Hunt-Crossley lambda p rate (p the penetration), whose moment starts from zero",
+    )
+    contact_damping: bounded(0.0, MAX_JOINT_DAMPING) = Field(
+        default=0.0,
+        description="the damping acting only while the joint is on a stop: c [N m s/rad], "
+        "or lambda [N m s/rad^2] for Hunt-Crossley",
+    )
+    restitution: bounded(0.0, 1.0) = Field(
+        default=1.0,
+        description="coefficient of restitution of a contact (0 < e <= 1; 1, the default: "
+        "elastic stops): below 1 it sets the contact dashpot from the vehicle's inertia "
+        "about the joint",
+    )
+
+    @model_validator(mode="after")
+    def _check_contact(self) -> ContactFields:
+        damped = self.restitution < 1.0
+        if damped and self.contact_damping > 0.0:
+            raise field_error(
+                "restitution", "give contact_damping or restitution (which sets it), not both"
+            )
+        if self.restitution <= 0.0:
+            raise field_error("restitution", "must be greater than 0 (0 < e <= 1)")
+        if damped and self.contact == HUNT_CROSSLEY:
+            raise field_error(
+                "restitution",
+                "a Hunt-Crossley contact's restitution depends on the approach rate: give "
+                'its contact_damping (lambda) instead, or contact = "dashpot"',
+            )
+        self.check_law()
+        has_stop = self.has_stop()
+        if damped and not has_stop:
+            raise field_error(
+                "restitution",
+                "a restitution is of a contact with the stops: it needs a dead band "
+                "(freeplay_total_deg > 0); use damping for a linear spring",
+            )
+        if self.contact == HUNT_CROSSLEY and not has_stop:
+            raise field_error(
+                "contact",
+                "a Hunt-Crossley contact needs a stop to penetrate (freeplay_total_deg > 0 "
+                "or breakpoints_deg); use damping for a linear spring",
+            )
+        return self
+
+    def check_law(self) -> None:
+        """The law's own checks (raise :func:`~slenderflight.schema.field_error`)."""
+
+    def has_stop(self) -> bool:
+        """Whether the spring has a stop (a region outside the one holding zero)."""
+        return bool(self.spring().breakpoints)
+
+    @abstractmethod
+    def spring(self) -> PiecewiseLinear:
+        """The spring, without its contact damping (each law of the family gives its own)."""
+
+    @property
+    def slider(self) -> tuple[float, float, float, float]:
+        """``(M_c, M_s, k_h, M_y)``: the slider's parameters (zeros without one)."""
+        return (0.0, 0.0, 0.0, 0.0)
+
+    @property
+    def offset_rad(self) -> float:
+        return math.radians(self.offset_deg)
+
+    @property
+    def viscous_damping(self) -> float:
+        return float(self.damping)
 
 
 # ---------------------------------------------------------------------------------------
@@ -279,7 +370,8 @@ def outcome(region: int) -> str:
 
 def breakpoints(table: np.ndarray, params: np.ndarray) -> np.ndarray:
     """The spring's breakpoints [rad of deflection]."""
-    return np.array(table[BREAKS, :-1])
+    n = int(table[SIZE, 0])
+    return np.array(table[BREAKS, : n - 1])
 
 
 def stiffness_source(joint, region: int) -> str:
@@ -320,11 +412,13 @@ def yield_memory(regions, memory, delta, params) -> np.ndarray:
     return np.where(mode != 0, delta - mode * reach, memory)
 
 
-def table_law(name: str, **flags):
-    """The interface object of a law of the table-and-slider family."""
+def table_law(name: str, fields: type[ContactFields], **flags):
+    """The interface object of a law of the table-and-slider family whose case fields are
+    ``fields``."""
     friction = name == "friction"
     return JointLaw(
         name=name,
+        fields=fields,
         moment=compiled.table_moment,
         energy=compiled.table_energy,
         watch=compiled.watch_into,

@@ -17,12 +17,15 @@ from __future__ import annotations
 
 import importlib
 import pkgutil
+from typing import Annotated, Any, Union
 
 import numpy as np
 from numba import njit
+from pydantic import Discriminator, Tag
 
 import slenderflight.joints as _package
 from slenderflight.joints.interface import JointLaw
+from slenderflight.schema import field_error
 
 _NOT_LAWS = ("interface", "registry")
 
@@ -104,4 +107,97 @@ def law_of_joint(joint) -> JointLaw:
 
 
 def joint_law_name(joint) -> str:
-    return "rigid" if joint.rigid else joint.law
+    return joint.law
+
+
+# ---------------------------------------------------------------------------------------
+# The joint's case schema: the union of the laws' fields, tagged by law
+# ---------------------------------------------------------------------------------------
+#: the law of a [joint] table that names none
+DEFAULT_LAW = "freeplay"
+
+
+def _tag(value: Any) -> str | None:
+    if isinstance(value, dict):
+        return "rigid" if value.get("rigid") is True else value.get("law", DEFAULT_LAW)
+    return getattr(value, "law", None)
+
+
+JointSchema = Annotated[
+    Union[tuple(Annotated[law.fields, Tag(law.name)] for law in LAWS)],  # noqa: UP007
+    Discriminator(
+        _tag,
+        custom_error_type="joint_table",
+        custom_error_message="Input should be a table of the joint's law and its fields",
+    ),
+]
+"""The type of a case's joint: the fields of the law it names (``law``, default
+``"freeplay"``; ``rigid = true`` is the rigid law)."""
+
+
+def _same(value: Any, default: Any) -> bool:
+    if isinstance(value, bool) != isinstance(default, bool):
+        return False
+    try:
+        return bool(value == default)
+    except Exception:  # noqa: BLE001 - any value that does not compare is not the default
+        return False
+
+
+def _shown(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 64 else text[:60] + "..."
+
+
+def normalise_joint(data: Any) -> Any:
+    """A ``[joint]`` table as its law's fields take it.
+
+    * ``rigid = true`` is the rigid law (a ``law = "freeplay"`` beside it, as older dumps
+      wrote, is dropped), ``rigid = false`` the law named by ``law``;
+    * a key of another law at that law's default is dropped: older dumps wrote every law's
+      keys. At another value it is an error naming the law it belongs to;
+    * an unknown ``law`` is an error listing the laws.
+
+    Anything else (an unknown key, a bad value) is left to the law's fields."""
+    if not isinstance(data, dict):
+        return data
+    data = dict(data)
+    if "rigid" in data:
+        rigid = data["rigid"]
+        if rigid is True:
+            if data.get("law", "rigid") not in (DEFAULT_LAW, "rigid"):
+                raise field_error("law", law_named("rigid").fields.foreign("law", DEFAULT_LAW))
+            data.pop("law", None)
+        elif rigid is False:
+            if data.get("law") == "rigid":
+                raise field_error("rigid", 'law = "rigid" is rigid = true')
+            del data["rigid"]
+        else:
+            raise field_error("rigid", f"Input should be true or false (got {_shown(rigid)})")
+    name = _tag(data)
+    if not isinstance(name, str) or name not in NAMES:
+        allowed = ", ".join(repr(n) for n in NAMES[:-1]) + f" or {NAMES[-1]!r}"
+        raise field_error("law", f"Input should be {allowed} (got {_shown(name)})")
+    own = law_named(name).fields
+    for key in list(data):
+        if key in own.model_fields:
+            continue
+        owners = [law for law in LAWS if key in law.fields.model_fields]
+        if not owners:
+            continue  # an unknown key: the law's fields name it
+        defaults = [
+            law.fields.model_fields[key].get_default(call_default_factory=True) for law in owners
+        ]
+        if all(_same(data[key], d) for d in defaults):
+            del data[key]
+        else:
+            raise field_error(key, own.foreign(key, owners[0].name))
+    return data
+
+
+def field_names() -> list[str]:
+    """Every key a ``[joint]`` table may hold, over all laws."""
+    names: dict[str, None] = {}
+    for law in LAWS:
+        names.update(dict.fromkeys(law.fields.model_fields))
+    return list(names)

@@ -1,14 +1,43 @@
-"""The rigid joint (``rigid = true``): the constraint ``theta2 = theta1``, one pitch degree
-of freedom instead of a spring. Always held; no moment of its own, no events.
+"""The rigid joint (``rigid = true``, or ``law = "rigid"``): the constraint
+``theta2 = theta1``, one pitch degree of freedom instead of a spring. Always held; no moment
+of its own, no events, no other fields.
 """
 
 from __future__ import annotations
 
+from typing import Literal
+
 import numpy as np
 from numba import njit
+from pydantic import Field
 
+from slenderflight.joints.fields import JointFields
 from slenderflight.joints.interface import JointLaw
 from slenderflight.joints.piecewise import PiecewiseLinear
+
+
+class RigidFields(JointFields):
+    """``rigid = true``: the constraint, with no other field (its dump is ``rigid = true``,
+    as it is written)."""
+
+    law: Literal["rigid"] = Field(default="rigid", exclude=True)
+    rigid: Literal[True] = Field(
+        default=True,
+        description="a rigid joint: the constraint theta2 = theta1 (one pitch degree of "
+        "freedom), instead of a spring",
+    )
+
+    @classmethod
+    def foreign(cls, name: str, owner: str) -> str:
+        return f"a rigid joint (rigid = true) has no {name}: it is a constraint"
+
+    def initial_angle_problem(self, angle_deg: float) -> str | None:
+        if angle_deg != 0.0:
+            return (
+                "a rigid joint holds theta2 = theta1: the initial joint angle must be 0 "
+                f"(got {angle_deg!r})"
+            )
+        return None
 
 
 @njit(cache=True)
@@ -58,6 +87,7 @@ def pack(joint, inertia) -> tuple[np.ndarray, np.ndarray]:
 
 LAW = JointLaw(
     name="rigid",
+    fields=RigidFields,
     moment=moment,
     energy=energy,
     watch=watch,

@@ -384,7 +384,10 @@ def _field_hint(case: dict, field: str) -> str | None:
             node = node[int(key)]
         elif isinstance(node, dict):
             if key not in node:
-                match = difflib.get_close_matches(key, list(node), n=1, cutoff=0.6)
+                allowed = schema_keys(Case, tuple(keys[:depth]))
+                if key in allowed:  # another joint law's field: the dump leaves it out
+                    return None
+                match = difflib.get_close_matches(key, allowed or list(node), n=1, cutoff=0.6)
                 if not match:
                     return ""
                 path = ".".join([*keys[:depth], match[0], *keys[depth + 1 :]])

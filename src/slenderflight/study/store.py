@@ -48,6 +48,8 @@ from typing import Any
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from slenderflight.case import CaseError
+from slenderflight.io import case_from_toml
 from slenderflight.output import (
     LOCK,
     OutputError,
@@ -566,6 +568,8 @@ class Store:
                     "continue it, or another directory"
                 )
             for key in ("format", "spec", "base_case_toml", "n_flights", "columns"):
+                if key == "base_case_toml" and same_case(old.get(key), meta.get(key)):
+                    continue
                 if old.get(key) != meta.get(key):
                     raise OutputError(
                         f"cannot resume in {d}: its study.json has a different {key} "
@@ -713,6 +717,19 @@ class Store:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def same_case(old: object, new: object) -> bool:
+    """Whether two case dumps are the same case: the same text, or texts that validate to
+    equal cases (a dump written by an earlier version, whose keys or their order differ)."""
+    if old == new:
+        return True
+    if not isinstance(old, str) or not isinstance(new, str):
+        return False
+    try:
+        return case_from_toml(old) == case_from_toml(new)
+    except CaseError:
+        return False
 
 
 def study_meta(spec_dict: dict, base_case_toml: str, n_flights: int) -> dict:
