@@ -40,8 +40,9 @@ import numpy as np
 from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
 from slenderflight.joints import registry
-from slenderflight.modes import SectionModes, section_modes
+from slenderflight.modes import SectionModes, section_modes, tip_loaded_modes
 from slenderflight.propulsion import running_impulse
+from slenderflight.quadrature import composite_gauss, quadrature_grid
 from slenderflight.state import StateLayout
 
 #: Side of each section relative to its clamp: the aft section at -x (clamped at its
@@ -49,8 +50,6 @@ from slenderflight.state import StateLayout
 SECTION_SIDE = (-1.0, 1.0)
 #: Section whose free end carries the thrust (the tail of the aft section).
 THRUST_SECTION = 0
-
-_GAUSS_X, _GAUSS_W = np.polynomial.legendre.leggauss(8)
 
 
 class ModelArrays(NamedTuple):
@@ -181,37 +180,6 @@ class Model:
         return self.case.thrust.burn_end
 
 
-def quadrature_grid(
-    section: Section, span: tuple[float, float] | None = None, extra: tuple[float, ...] = ()
-) -> tuple[np.ndarray, np.ndarray]:
-    """Composite 8-point Gauss-Legendre nodes and weights on [0, length] (or on ``span``;
-    ``extra`` stations break the intervals too).
-
-    Intervals break at every table station so that the piecewise-linear tables are smooth
-    inside each interval, and at 48 equal subdivisions (plus the finite-element nodes).
-    """
-    lo, hi = (0.0, section.length) if span is None else span
-    breaks = [np.linspace(0.0, section.length, 49), np.array([lo, hi, *extra])]
-    breaks.append(np.linspace(0.0, section.length, section.n_elements + 1))
-    for dist in (section.mass_per_length, section.bending_stiffness, section.lift_slope):
-        if hasattr(dist, "x"):
-            breaks.append(np.asarray(dist.x))
-    return _composite_gauss(breaks, lo, hi, section.length)
-
-
-def _composite_gauss(
-    breaks: list, lo: float, hi: float, length: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """8-point Gauss-Legendre nodes and weights on each interval between the ``breaks``
-    that lie in ``[lo, hi]`` (breaks closer than ``1e-12 length`` merged)."""
-    edges = np.unique(np.clip(np.concatenate(breaks), lo, hi))
-    edges = edges[np.concatenate([[True], np.diff(edges) > 1e-12 * length])]
-    a, b = edges[:-1, None], edges[1:, None]
-    x = 0.5 * (a + b) + 0.5 * (b - a) * _GAUSS_X
-    w = 0.5 * (b - a) * _GAUSS_W
-    return x.ravel(), w.ravel()
-
-
 @dataclass(frozen=True)
 class SectionIntegrals:
     """The integrals of one section (see the module docstring for definitions)."""
@@ -311,7 +279,7 @@ def gust_strips(
     :data:`GUST_SUBDIVISIONS` equal parts; the gust varies along the body, so these integrals
     are taken in flight)."""
     breaks = [np.linspace(0.0, section.length, GUST_SUBDIVISIONS + 1), section.lift_slope.x]
-    x, w = _composite_gauss(breaks, 0.0, section.length, section.length)
+    x, w = composite_gauss(breaks, 0.0, section.length, section.length)
     phi = np.zeros((n_max, x.size))
     if modes.n_modes:
         phi[: modes.n_modes] = modes.shape(x)
@@ -369,7 +337,10 @@ def assemble_chain(
         raise ValueError(f"a chain of {n_sec} sections needs {n_sec - 1} joints")
     modes, ints = [], []
     for j, section in enumerate(chain):
-        key = section.model_dump_json() if sections is not None else None
+        # a section whose free tip carries the next one (j = 1 .. N - 2, docs/model.md
+        # section 11) gets the static tip shapes in its basis
+        carries = 1 <= j < n_sec - 1
+        key = f"{carries}{section.model_dump_json()}" if sections is not None else None
         if key is not None and key in sections:
             m, i = sections[key]
             modes.append(m)
@@ -377,7 +348,7 @@ def assemble_chain(
             continue
         try:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                modes.append(section_modes(section))
+                modes.append(tip_loaded_modes(section) if carries else section_modes(section))
                 ints.append(section_integrals(section, modes[-1]))
         except (np.linalg.LinAlgError, ArithmeticError, ValueError) as err:
             raise CaseError(_non_finite_message(case, [(j, f"its modes fail ({err})")])) from None

@@ -68,7 +68,7 @@ JOINTS = [
 
 def test_a_rattling_chain_conserves_its_energy():
     """No damping: over 0.2 s and more than 40 switches of the two joints the energy drifts
-    by less than 1e-9 of itself at rtol 1e-11 (81 switches, 5.6e-13 seen)."""
+    by less than 1e-9 of itself at rtol 1e-11 (122 switches, 1.1e-12 seen)."""
     model = _chain(JOINTS)
     flown = fly_chain(model, _kicked(model), 0.2, rate=2e3, rtol=1e-11, atol=1e-13)
     assert len(flown.switches) > 40
@@ -81,10 +81,12 @@ def test_a_rattling_chain_conserves_its_energy():
 def test_damped_joints_lose_their_dampers_work():
     """Joint 1 with a viscous damper (20 N m s/rad, everywhere), joint 2 with a contact
     dashpot (40 N m s/rad, on its stops only), both joints switching: the energy lost over
-    0.1 s is their work to 1e-6 of it (16 switches, 4.9e-8 seen)."""
+    0.1 s is their work to 1e-6 of it (18 switches, 2.6e-8 seen). The work is Simpson's rule
+    on the samples, 300 kHz: section 2's tip-loaded basis has a 7.8e3 rad/s shape that the
+    joint-2 dashpot excites (at 100 kHz the quadrature alone was 2.9e-6 off)."""
     joints = [{**JOINTS[0], "damping": 20.0}, {**JOINTS[1], "contact_damping": 40.0}]
     model = _chain(joints)
-    flown = fly_chain(model, _kicked(model), 0.1, rate=1e5, rtol=1e-11, atol=1e-13)
+    flown = fly_chain(model, _kicked(model), 0.1, rate=3e5, rtol=1e-11, atol=1e-13)
     assert all(sum(k == j for _, k, _ in flown.switches) >= 3 for j in (0, 1))
     p = model.arrays
     energy = np.array([mechanical_energy(y, p) for y in flown.y])
@@ -108,7 +110,7 @@ FRICTION_2 = {"law": "friction", "friction_moment": 30.0, "static_friction_momen
 
 @pytest.mark.parametrize(
     ("second", "seen"),
-    [({"contact_damping": 40.0}, "131 switches, 6.8e-9"), (FRICTION_2, "144 switches, 5.5e-10")],
+    [({"contact_damping": 40.0}, "95 switches, 2.2e-8"), (FRICTION_2, "166 switches, 2.6e-9")],
     ids=["friction+dashpot", "two-frictions"],
 )
 def test_friction_loses_its_work(second, seen):

@@ -13,9 +13,10 @@ bound of the exact one and decreases as modes are added.
 * N = 1 (test (b) of docs/design/chains.md): one uniform section, clamped for its modes at
   the nose (the reference point); converges fast (order 4.4 in the mode count for the first root);
 * N = 3 with both joints locked (test (c)): the same beam cut into three sections; the second
-  joint sits at the free tip of section 2, where its cantilever modes have no curvature,
-  so the bending moment the locked joint carries there converges slowly (order 1.1;
-  docs/model.md section 11).
+  joint sits at the free tip of section 2, where cantilever modes have no curvature and no
+  shear; the static tip shapes in that section's basis carry the moment and the force the
+  locked joint transmits (order 7.1; cantilever modes alone gave 1.1; docs/model.md
+  section 11).
 """
 
 from __future__ import annotations
@@ -98,11 +99,13 @@ def test_one_section_is_the_free_free_beam():
 def test_three_locked_sections_are_the_same_beam():
     """N = 3 (1.0, 1.2, 0.8 m), both joints locked, n = 4..8 modes per section: the first
     three elastic roots are upper bounds, decrease with n and converge to the single beam's
-    with order > 0.8 (1.1 seen: the locked joint at section 2's free tip); at 8 modes
-    within 1.2e-2, 3e-2 and 2e-2 (0.98e-2, 2.4e-2, 1.5e-2 seen)."""
+    with order > 5 (7.1 seen); at 8 modes within 6e-7, 1e-5 and 2e-6 (1.7e-7, 3.3e-6,
+    6.1e-7 seen). Section 2 carries section 3 at its free tip, so its basis holds the static
+    tip shapes (``modes.tip_loaded_modes``); with cantilever modes alone the order was 1.1
+    and the first root 1.0e-2 high at 8 modes."""
     counts = [4, 5, 6, 7, 8]
     err = _errors([1.0, 1.2, 0.8], counts, 3)
     assert np.all(err > -1e-12)
     assert np.all(np.diff(err, axis=0) < 0.0)
-    assert _order(counts, err[:, 0]) > 0.8
-    assert np.all(err[-1] < [1.2e-2, 3e-2, 2e-2]), err[-1]
+    assert _order(counts, err[:, 0]) > 5.0
+    assert np.all(err[-1] < [6e-7, 1e-5, 2e-6]), err[-1]

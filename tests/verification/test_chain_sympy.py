@@ -4,7 +4,9 @@ Reference: ``chain_reference.py`` (docs/design/chains.md §2.3), the Lagrangian 
 Euler-Bernoulli sections differentiated by SymPy from the material points' positions
 ``r_j(x) = P_j + s_j x e_j + u_j(x) n_j`` with ``P_1 = P_2 = R`` and ``P_j = P_{j-1} +
 w_{j-1}``, its integrals a Gauss quadrature of its own; nothing from the package but the mode
-shapes of the tapered variant (the reference's own closed-form cantilever modes otherwise).
+shapes of the tapered variant and of the sections that carry the next one at their tip
+(``modes.tip_loaded_modes``, checked in ``test_tip_loaded_modes.py``); the reference's own
+closed-form cantilever modes otherwise.
 Its self-check is ``test_chain_reference_selfcheck.py``.
 
 The package's chain is assembled with ``assemble_chain`` (the case schema holds two
@@ -82,7 +84,7 @@ def chain(n_sec: int, n_modes: int, tapered: bool = False, thrust: bool = True):
             s.mass_at,
             s.stiffness_at,
             n_modes=n_modes,
-            modes=model.modes[j] if tapered else None,
+            modes=model.modes[j] if tapered or 1 <= j < n_sec - 1 else None,
             breakpoints=() if s.is_uniform else tuple(np.linspace(0, s.length, s.n_elements + 1)),
         )
         for j, s in enumerate(sections)
