@@ -40,6 +40,7 @@ import numpy as np
 from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
 from slenderflight.joints import registry
+from slenderflight.joints.interface import JointLaw
 from slenderflight.modes import SectionModes, section_modes, tip_loaded_modes
 from slenderflight.propulsion import running_impulse
 from slenderflight.quadrature import composite_gauss, quadrature_grid
@@ -167,12 +168,19 @@ class ModelArrays(NamedTuple):
 
 @dataclass(frozen=True)
 class Model:
-    """An assembled vehicle: the validated case, its modes, layout and numeric arrays."""
+    """An assembled vehicle: the validated case, its modes, layout and numeric arrays, and
+    the validated fields of its joints (tail to nose; the case's one joint for two
+    sections)."""
 
     case: Case
     modes: tuple[SectionModes, ...]
     layout: StateLayout
     arrays: ModelArrays
+    joints: tuple = ()
+
+    def law(self, k: int = 0) -> JointLaw:
+        """The law of joint ``k`` (0: the joint nearest the tail)."""
+        return registry.law_of_joint(self.joints[k])
 
     @property
     def burn_time(self) -> float:
@@ -516,7 +524,7 @@ def assemble_chain(
     ]
     arrays = arrays._replace(**pack_joints(packed))
     check_finite(case, arrays)
-    return Model(case=case, modes=modes, layout=layout, arrays=arrays)
+    return Model(case=case, modes=modes, layout=layout, arrays=arrays, joints=tuple(joints))
 
 
 def pack_joints(packed: list[tuple[int, np.ndarray, np.ndarray]]) -> dict[str, np.ndarray]:

@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from slenderflight.assembly import Model
+from slenderflight.assembly import Model, joint_direction
 
 
 class SlowFlightWarning(UserWarning):
@@ -112,26 +112,27 @@ def stiff_spectrum(
     """
     import scipy.linalg as sla
 
-    from slenderflight.simulation import _initial_joint, initial_state
+    from slenderflight.simulation import _initial_joints, initial_state
 
     y0 = initial_state(model) if y0 is None else np.array(y0, dtype=float)
     if region is None or memory is None:
-        region, memory = _initial_joint(y0, model)
+        region, memory = _initial_joints(y0, model)
+    region, memory = _joint_state(region, memory)
     thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
     out = {
         "lam": np.zeros(0, complex),
         "vectors": np.zeros((y0.size, 0), complex),
         "excitation": np.zeros(0),
         "y0": y0,
-        "region": int(region),
-        "memory": float(memory),
+        "region": region,
+        "memory": memory,
         "thrust_on": thrust_on,
     }
     if not np.all(np.isfinite(y0)):
         return out
     p = model.arrays
     with np.errstate(all="ignore"):
-        jac, f0 = _jacobian(y0, thrust_on, p, int(region), float(memory))
+        jac, f0 = _jacobian(y0, thrust_on, p, region, memory)
     if not (np.all(np.isfinite(jac)) and np.all(np.isfinite(f0))):
         return out
     try:
@@ -146,6 +147,20 @@ def stiff_spectrum(
     excitation = np.where(np.isfinite(excitation), excitation, np.inf)
     out.update(lam=lam, vectors=right, excitation=excitation)
     return out
+
+
+def _joint_state(regions, memories):
+    """The joints' regions and memories as the kernels take them: one value for one joint
+    (the two-section vehicle's), arrays for a chain."""
+    regions, memories = np.asarray(regions, np.int64), np.asarray(memories, float)
+    if regions.size == 1:
+        return int(regions[0]), float(memories[0])
+    return regions, memories
+
+
+def _region_of(spectrum: dict, k: int) -> int:
+    region = spectrum["region"]
+    return int(region) if np.ndim(region) == 0 else int(region[k])
 
 
 def _jacobian(y0, thrust_on, p, region, memory) -> tuple[np.ndarray, np.ndarray]:
@@ -242,9 +257,8 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     they hold at least half (a coupled mode is named by its largest share); otherwise the
     loads on the inertia, aerodynamic mostly."""
     from slenderflight.dynamics import mass_matrix_and_forces
-    from slenderflight.joints.registry import law_of_joint
 
-    p, lay, case = model.arrays, model.layout, model.case
+    p, lay = model.arrays, model.layout
     nd = lay.n_dof
     lam, q = complex(spectrum["lam"][i]), spectrum["vectors"][:nd, i]
     region, y0 = spectrum["region"], spectrum["y0"]
@@ -253,10 +267,14 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     kinetic = np.abs(lam) ** 2 * float(np.real(q.conj() @ mass @ q))
     if not (np.isfinite(kinetic) and kinetic > 0.0):
         return "loads", "the model's dynamics; method = 'Radau' (implicit)"
-    law = law_of_joint(case.joint)
-    k_joint = law.tangent(p.joint_tables[0], p.joint_parameters[0], int(region))[0]
-    shares = {"joint": k_joint * np.abs(q[3] - q[2]) ** 2 / kinetic}
-    for j in range(2):
+    shares, k_joints = {}, []
+    for k in range(p.n_joints):
+        law = model.law(k)
+        k_joints.append(
+            law.tangent(p.joint_tables[k], p.joint_parameters[k], _region_of(spectrum, k))[0]
+        )
+        shares[("joint", k)] = k_joints[k] * np.abs(joint_direction(p, k) @ q) ** 2 / kinetic
+    for j in range(p.n_sections):
         n = int(p.n_modes[j])
         qj = q[lay.eta(j)]
         stiff = p.modal_stiff[j, :n, :n]
@@ -269,24 +287,28 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
             f"{total:.3g} kg: check sections.*.mass_per_length); a heavier vehicle, or "
             "method = 'Radau' (implicit)"
         )
-    if what == "joint":
-        u = np.zeros(nd)
-        u[2], u[3] = -1.0, 1.0
+    if isinstance(what, tuple):
+        k = what[1]
+        u = joint_direction(p, k)
+        k_joint, law = k_joints[k], model.law(k)
         try:
             inertia = float(1.0 / (u @ np.linalg.solve(mass, u)))
         except np.linalg.LinAlgError:
             inertia = math.nan
+        source = law.stiffness_source(model.joints[k], _region_of(spectrum, k))
+        if p.n_joints > 1:
+            source = f"joint {k + 1}'s {source}"
         return "joint", (
-            f"the joint's spring: {law.stiffness_source(case.joint, int(region))} = "
+            f"the joint's spring: {source} = "
             f"{k_joint:.3g} N m/rad "
             f"in the region of its law the flight starts in, on the vehicle's inertia about "
             f"the joint, {inertia:.3g} kg m^2: sqrt(K/I) = {np.sqrt(k_joint / inertia):.3g} "
             "rad/s; a softer law there, joint.rigid = true for a joint that does not "
             "deflect, or method = 'Radau' (implicit)"
         )
-    section = case.sections[what]
+    n_modes = int(p.n_modes[what])
     cantilever = float(np.max(model.modes[what].frequencies))
-    modes = f"{section.n_modes} mode" + ("s" if section.n_modes != 1 else "")
+    modes = f"{n_modes} mode" + ("s" if n_modes != 1 else "")
     return "section", (
         f"section {what + 1}'s bending ({modes}, up to {cantilever:.3g} rad/s "
         f"cantilevered; sections.{what}.bending_stiffness over sections.{what}.mass_per_length,"

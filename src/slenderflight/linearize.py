@@ -121,7 +121,7 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
     """``(stiffness, contact dashpot)`` of the linearised joint (see :func:`linearize`):
     the law's tangent in a region, by default in its default region (for a hysteretic
     element: elastic, the small motions about straight flight)."""
-    law = registry.law_of_joint(model.case.joint)
+    law = model.law(0)
     table, params = model.arrays.joint_tables[0], model.arrays.joint_parameters[0]
     if joint_region is not None:
         if joint_stiffness is not None:
@@ -138,7 +138,7 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
 
 
 def _refuse_rigid(model: Model) -> None:
-    if model.case.joint.law == "rigid":
+    if model.law(0).name == "rigid":
         raise CaseError(
             "joint.rigid: the eigen-analysis is of the jointed vehicle (its joint spring "
             "slack and in contact); a rigid joint has none. Give joint.stiffness instead"
@@ -185,7 +185,7 @@ def linearize(
     _refuse_rigid(model)
     k_joint, dashpot = joint_state(model, joint_stiffness, joint_region)
     # a region the law holds the joint in: the rigid joint's fold, theta2 as theta1
-    law = registry.law_of_joint(model.case.joint)
+    law = model.law(0)
     locked = joint_region is not None and bool(
         law.held(int(joint_region), model.arrays.joint_parameters[0])
     )

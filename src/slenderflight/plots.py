@@ -11,7 +11,6 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from slenderflight.assembly import Model  # noqa: E402
-from slenderflight.joints.registry import law_of_joint  # noqa: E402
 from slenderflight.results import Trajectory  # noqa: E402
 
 
@@ -130,7 +129,7 @@ def _dead_band(ax, model: Model, horizontal: bool) -> None:
     """The joint law's breakpoints (the dead band's edges, a piecewise-linear law's
     stops) as lines of the joint angle."""
     p = model.arrays
-    law = law_of_joint(model.case.joint)
+    law = model.law(0)
     for b in law.breakpoints(p.joint_tables[0], p.joint_parameters[0]):
         level = np.degrees(b + p.joint_offsets[0])
         (ax.axhline if horizontal else ax.axvline)(level, color="r", lw=0.7, ls="--")

@@ -24,12 +24,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from slenderflight.assembly import Model
+from slenderflight.assembly import Model, joint_direction
 from slenderflight.atmosphere import density_at, wind_of
 from slenderflight.integrate.hold import stuck_moment
 from slenderflight.io import case_to_toml
 from slenderflight.joints.law import EXACT
-from slenderflight.joints.registry import law_held, law_moment, law_of_joint
+from slenderflight.joints.registry import law_held, law_moment
+from slenderflight.kinematics import along, clamp_velocities, joint_prefixes
 from slenderflight.output import OutputSet, package_version, write_netcdf
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -65,25 +66,38 @@ class Event:
     kind: str
     detail: str = ""
     region: int | None = None  # for 'contact': the joint region entered
+    joint: int = 0  # for 'contact': which joint switched (0: the joint nearest the tail)
 
 
 @dataclass(frozen=True)
 class Trajectory:
-    """A flight: samples of the state ``y`` at times ``t`` and the joint region there."""
+    """A flight: samples of the state ``y`` at times ``t`` and every joint's region there."""
 
     model: Model
     t: np.ndarray
     y: np.ndarray  # (n_samples, n_state)
-    region: np.ndarray  # (n_samples,) int
+    regions: np.ndarray  # (n_samples, n_joints) int
     events: tuple[Event, ...]
     status: Status
     message: str
     n_rhs: int = 0
     wall_time: float = 0.0
     solver: dict = field(default_factory=dict)
-    #: the joint law's memory at each sample (a hysteretic element's slider position
-    #: [rad]); None for a law without one
-    joint_memory: np.ndarray | None = None
+    #: every joint law's memory at each sample, (n_samples, n_joints) (a hysteretic
+    #: element's slider position [rad]; 0 for a law without one); None when no law keeps one
+    memories: np.ndarray | None = None
+
+    @property
+    def region(self) -> np.ndarray:
+        """The first joint's region at each sample (the one joint of two sections)."""
+        return self.regions[:, 0]
+
+    @property
+    def joint_memory(self) -> np.ndarray | None:
+        """The first joint law's memory at each sample; None for a law without one."""
+        if self.memories is None or not self.model.law(0).stateful:
+            return None
+        return self.memories[:, 0]
 
     # ---------------------------------------------------------------- derived
     @property
@@ -91,20 +105,23 @@ class Trajectory:
         """Number of joint contact-region changes."""
         return sum(1 for e in self.events if e.kind == "contact")
 
-    def region_times(self, t_from: float = 0.0) -> dict[str, float]:
-        """Seconds spent in each joint region ('lower', 'slack', 'upper': below, in and
-        above the home region) after ``t_from``.
+    def region_times(self, t_from: float = 0.0, joint: int = 0) -> dict[str, float]:
+        """Seconds joint ``joint`` spent in each region ('lower', 'slack', 'upper': below,
+        in and above the home region) after ``t_from``.
 
         Exact: the intervals run between the located contact events, not between samples.
         """
-        changes = [(float(self.t[0]), int(self.region[0]))]
-        changes += [(e.t, e.region) for e in self.events if e.kind == "contact"]
+        law = self.model.law(joint)
+        changes = [(float(self.t[0]), int(self.regions[0, joint]))]
+        changes += [
+            (e.t, e.region) for e in self.events if e.kind == "contact" and e.joint == joint
+        ]
         ends = [t for t, _ in changes[1:]] + [float(self.t[-1])]
         out = {"lower": 0.0, "slack": 0.0, "upper": 0.0}
         for (start, region), end in zip(changes, ends, strict=True):
             # the side of the home region: a multi-stage law's outer stages count with
             # its first stop on that side (and a slider's mode is left out)
-            name = _SIDES[law_of_joint(self.model.case.joint).side(region)]
+            name = _SIDES[law.side(region)]
             out[name] += max(0.0, end - max(start, t_from))
         return out
 
@@ -124,26 +141,28 @@ class Trajectory:
         lay = self.model.layout
         y = self.y
         nd = lay.n_dof
-        delta = y[:, 3] - y[:, 2] - p.joint_offsets[0]
-        out = {
-            "joint_angle": y[:, 3] - y[:, 2],
-            "joint_rate": y[:, nd + 3] - y[:, nd + 2],
-            "joint_moment": _joint_moments(
-                p,
-                delta,
-                y[:, nd + 3] - y[:, nd + 2],
-                np.asarray(self.region, np.int64),
-                np.zeros(delta.size) if self.joint_memory is None else self.joint_memory,
+        out = {}
+        memories = self.memories
+        for k, prefix in enumerate(joint_prefixes(p.n_joints)):
+            c = joint_direction(p, k)
+            angle, rate = along(y[:, :nd], c), along(y[:, nd : 2 * nd], c)
+            delta = angle - p.joint_offsets[k]
+            memory = np.zeros(delta.size) if memories is None else memories[:, k]
+            out[f"{prefix}_angle"] = angle
+            out[f"{prefix}_rate"] = rate
+            out[f"{prefix}_moment"] = (
+                _joint_moments(p, k, delta, rate, np.ascontiguousarray(self.regions[:, k]), memory)
+                + p.joint_dampings[k] * rate
+                + self._holding_moments(k)
             )
-            + p.joint_dampings[0] * (y[:, nd + 3] - y[:, nd + 2])
-            + self._holding_moments(),
-            "speed": np.hypot(y[:, nd], y[:, nd + 1]),
-            "altitude": y[:, 1],
-            "flight_path_angle": np.arctan2(y[:, nd + 1], y[:, nd]),
-        }
-        vx, vy = y[:, nd] - wind_of(p, y[:, 1]), y[:, nd + 1]  # through the air
-        alphas = []
-        for j in range(2):
+        out["speed"] = np.hypot(y[:, nd], y[:, nd + 1])
+        out["altitude"] = y[:, 1]
+        out["flight_path_angle"] = np.arctan2(y[:, nd + 1], y[:, nd])
+        wind = wind_of(p, y[:, 1])
+        alphas, fast = [], []
+        for j, (vx, vy) in enumerate(clamp_velocities(p, lay, y)):
+            vx = vx - wind  # its clamp point's velocity through the air
+            fast.append(vx * vx + vy * vy > MIN_AIR_SPEED**2)
             th = y[:, 2 + j]
             u_ax = vx * np.cos(th) + vy * np.sin(th)
             v_n = -vx * np.sin(th) + vy * np.cos(th)
@@ -151,6 +170,7 @@ class Trajectory:
             out[f"angle_of_attack{j + 1}"] = alphas[j]
             eta = y[:, lay.eta(j)]
             out[f"tip_deflection{j + 1}"] = eta @ p.tip_phi[j, : lay.n_modes[j]]
+        vx, vy = y[:, nd] - wind, y[:, nd + 1]  # the reference point's, through the air
         density, sound = _air_tables(
             np.ascontiguousarray(y[:, 1], dtype=float),
             p.atmosphere_altitude,
@@ -164,23 +184,31 @@ class Trajectory:
         out["air_speed"] = air_speed
         out["mach"] = air_speed / sound
         out["dynamic_pressure"] = 0.5 * density * air_speed**2
-        in_air = (p.aero_on > 0.0) & (density > 0.0) & (vx * vx + vy * vy > MIN_AIR_SPEED**2)
-        for j in range(2):
-            out[f"aero_angle_of_attack{j + 1}"] = np.where(in_air, alphas[j], np.nan)
+        air = (p.aero_on > 0.0) & (density > 0.0)
+        for j, alpha in enumerate(alphas):
+            out[f"aero_angle_of_attack{j + 1}"] = np.where(air & fast[j], alpha, np.nan)
         return out
 
     # ---------------------------------------------------------------- summary
-    def _holding_moments(self) -> np.ndarray:
-        """At the samples where friction holds the joint, the moment that holds it (the
-        constraint's, :func:`slenderflight.integrate.hold.stuck_moment`; 0 elsewhere)."""
+    def _holding_moments(self, k: int = 0) -> np.ndarray:
+        """At the samples where friction holds joint ``k``, the moment that holds it (the
+        constraint's, :func:`slenderflight.integrate.hold.stuck_moment`, with every other
+        held joint held with it; 0 elsewhere)."""
         p = self.model.arrays
         out = np.zeros(self.t.size)
-        if not law_of_joint(self.model.case.joint).hold_reported:
+        if not self.model.law(k).hold_reported:
             return out
         burn = self.model.burn_time
-        for k in np.flatnonzero(_held(p, np.asarray(self.region, np.int64))):
-            thrust_on = 1.0 if self.t[k] < burn else 0.0
-            out[k] = stuck_moment(self.t[k], self.y[k], thrust_on, p, int(self.region[k]), 0.0)
+        regions = np.ascontiguousarray(self.regions[:, k])
+        for i in np.flatnonzero(_held(p, k, regions)):
+            thrust_on = 1.0 if self.t[i] < burn else 0.0
+            if p.n_joints == 1:
+                out[i] = stuck_moment(self.t[i], self.y[i], thrust_on, p, int(regions[i]), 0.0)
+            else:
+                memory = np.zeros(p.n_joints) if self.memories is None else self.memories[i]
+                out[i] = stuck_moment(
+                    self.t[i], self.y[i], thrust_on, p, self.regions[i], memory, k
+                )
         return out
 
     def summary(self) -> dict:
@@ -221,6 +249,8 @@ class Trajectory:
         """:meth:`summary` from the histories of :meth:`derived`."""
         lay = self.model.layout
         nd = lay.n_dof
+        n_sec = self.model.arrays.n_sections
+        prefixes = joint_prefixes(self.model.arrays.n_joints)
         last = self.y[-1]
         out = {
             "case": self.model.case.name,
@@ -230,16 +260,22 @@ class Trajectory:
             "max_height_m": float(self.y[:, 1].max()),
             "flight_time_s": float(self.t[-1]),
             "final_pitch_deg": math.degrees(last[2]),
-            "final_pitch_forward_deg": math.degrees(last[3]),
-            "final_joint_angle_deg": math.degrees(last[3] - last[2]),
-            "final_joint_region": law_of_joint(self.model.case.joint).outcome(int(self.region[-1])),
-            "impact_speed_m_s": (
-                float(math.hypot(last[nd], last[nd + 1])) if self.status is Status.IMPACT else None
-            ),
-            "joint_switches": self.n_switches,
-            "rhs_evaluations": int(self.n_rhs),
-            "wall_time_s": float(self.wall_time),
+            "final_pitch_forward_deg": math.degrees(last[2 + n_sec - 1]),
         }
+        for k, prefix in enumerate(prefixes):
+            out[f"final_{prefix}_angle_deg"] = math.degrees(d[f"{prefix}_angle"][-1])
+            out[f"final_{prefix}_region"] = self.model.law(k).outcome(int(self.regions[-1, k]))
+        out["impact_speed_m_s"] = (
+            float(math.hypot(last[nd], last[nd + 1])) if self.status is Status.IMPACT else None
+        )
+        out["joint_switches"] = self.n_switches
+        if len(prefixes) > 1:
+            for k, prefix in enumerate(prefixes):
+                out[f"{prefix}_switches"] = sum(
+                    1 for e in self.events if e.kind == "contact" and e.joint == k
+                )
+        out["rhs_evaluations"] = int(self.n_rhs)
+        out["wall_time_s"] = float(self.wall_time)
         t = self.t
         burn = float(self.model.burn_time)
         out["burnout_time_s"] = out["burnout_speed_m_s"] = None
@@ -251,14 +287,17 @@ class Trajectory:
         out["max_mach"], out["max_mach_time_s"] = _peak(t, d["mach"])
         q, t_q = _peak(t, d["dynamic_pressure"])
         out["max_dynamic_pressure_pa"], out["max_dynamic_pressure_time_s"] = q, t_q
-        for j in (1, 2):
+        for j in range(1, n_sec + 1):
             alpha, t_alpha = _peak(t, np.abs(d[f"aero_angle_of_attack{j}"]))
             out[f"max_angle_of_attack{j}_deg"] = None if alpha is None else math.degrees(alpha)
             out[f"max_angle_of_attack{j}_time_s"] = t_alpha
-        m, t_m = _peak(t, np.abs(d["joint_moment"]))
-        out["max_joint_moment_n_m"], out["max_joint_moment_time_s"] = m, t_m
-        for region, seconds in self.region_times().items():
-            out[f"time_{region}_s"] = float(seconds)
+        for prefix in prefixes:
+            m, t_m = _peak(t, np.abs(d[f"{prefix}_moment"]))
+            out[f"max_{prefix}_moment_n_m"], out[f"max_{prefix}_moment_time_s"] = m, t_m
+        for k, prefix in enumerate(prefixes):
+            side = "" if len(prefixes) == 1 else f"{prefix}_"
+            for region, seconds in self.region_times(joint=k).items():
+                out[f"time_{side}{region}_s"] = float(seconds)
         return out
 
     def _apogee_time(self) -> float | None:
@@ -282,10 +321,11 @@ class Trajectory:
         import xarray as xr
 
         lay = self.model.layout
+        p = self.model.arrays
         names = lay.coordinate_names()
         data = {}
         for i, name in enumerate(names):
-            unit, long_name = _state_meta(name)
+            unit, long_name = _state_meta(name, p.n_sections)
             data[name] = ("time", self.y[:, i], {"units": unit, "long_name": long_name})
             data[f"{name}_rate"] = (
                 "time",
@@ -294,24 +334,33 @@ class Trajectory:
             )
         derived = self.derived()
         for name, values in derived.items():
-            unit, long_name = DERIVED_META[name]
+            unit, long_name = derived_meta(name, p.n_sections)
             data[name] = ("time", values, {"units": unit, "long_name": long_name})
-        data["contact_region"] = (
-            "time",
-            self.region.astype(np.int8),
-            {
-                "description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: 0; "
-                "+-2 ... beyond for a piecewise-linear law); with friction or hysteresis "
-                "64 * mode is added: mode 0 stuck or elastic, +-1 slipping",
-                "long_name": "joint contact region",
-            },
-        )
-        if self.joint_memory is not None:
-            data["joint_memory"] = (
+        prefixes = joint_prefixes(p.n_joints)
+        for k, prefix in enumerate(prefixes):
+            which = "joint" if len(prefixes) == 1 else f"joint {k + 1}"
+            data["contact_region" if len(prefixes) == 1 else f"{prefix}_region"] = (
                 "time",
-                self.joint_memory,
-                {"units": "rad", "long_name": "hysteretic element's slider position"},
+                self.regions[:, k].astype(np.int8),
+                {
+                    "description": "-1 lower contact, 0 slack, +1 upper contact (linear joint: "
+                    "0; +-2 ... beyond for a piecewise-linear law); with friction or "
+                    "hysteresis 64 * mode is added: mode 0 stuck or elastic, +-1 slipping",
+                    "long_name": f"{which} contact region",
+                },
             )
+            if self.memories is not None and self.model.law(k).stateful:
+                data[f"{prefix}_memory"] = (
+                    "time",
+                    self.memories[:, k],
+                    {
+                        "units": "rad",
+                        "long_name": (
+                            "hysteretic element's slider position"
+                            + ("" if len(prefixes) == 1 else f" of joint {k + 1}")
+                        ),
+                    },
+                )
         summary = self._summary(derived)
         object.__setattr__(self, "_summary_cache", summary)  # summary() needs no new pass
         attrs = {
@@ -376,12 +425,12 @@ _SIDES = {-1: "lower", 0: "slack", 1: "upper"}
 
 
 @njit(cache=True)
-def _joint_moments(p, delta, rate, regions, memory):
-    """The law's moment at each sample: its spring's from the deflection, its contact
-    damping's and its slider's in the sample's region (a held joint's holding moment is the
-    constraint's, not computed here: 0)."""
+def _joint_moments(p, k, delta, rate, regions, memory):
+    """Joint ``k``'s law's moment at each sample: its spring's from the deflection, its
+    contact damping's and its slider's in the sample's region (a held joint's holding moment
+    is the constraint's, not computed here: 0)."""
     out = np.empty(delta.size)
-    kind, table, params = p.joint_kinds[0], p.joint_tables[0], p.joint_parameters[0]
+    kind, table, params = p.joint_kinds[k], p.joint_tables[k], p.joint_parameters[k]
     for i in range(delta.size):
         spring = law_moment(kind, delta[i], rate[i], table, params, EXACT, memory[i])[0]
         _, contact, slider = law_moment(
@@ -393,11 +442,11 @@ def _joint_moments(p, delta, rate, regions, memory):
 
 
 @njit(cache=True)
-def _held(p, regions):
-    """Whether the joint law holds the joint at each sample."""
+def _held(p, k, regions):
+    """Whether joint ``k``'s law holds it at each sample."""
     out = np.empty(regions.size, dtype=np.bool_)
     for i in range(regions.size):
-        out[i] = law_held(p.joint_kinds[0], regions[i], p.joint_parameters[0])
+        out[i] = law_held(p.joint_kinds[k], regions[i], p.joint_parameters[k])
     return out
 
 
@@ -427,9 +476,39 @@ def _peak(t: np.ndarray, values: np.ndarray) -> tuple[float | None, float | None
     return float(values[i]), float(t[i])
 
 
-_SECTION = {1: "section 1 (aft)", 2: "section 2 (forward)"}
+def section_label(j: int, n_sections: int) -> str:
+    """The name of section ``j`` (1-based, tail to nose) in the outputs' long names."""
+    if n_sections == 2:
+        return ("section 1 (aft)", "section 2 (forward)")[j - 1]
+    if n_sections == 1:
+        return "section 1"
+    return f"section {j}" + {1: " (tail)", n_sections: " (nose)"}.get(j, "")
 
-#: ``(units, long_name)`` of each history of :meth:`Trajectory.derived`.
+
+def derived_meta(name: str, n_sections: int = 2) -> tuple[str, str]:
+    """``(units, long_name)`` of a history of :meth:`Trajectory.derived`."""
+    for prefix, units, what in (
+        (
+            "aero_angle_of_attack",
+            "rad",
+            "angle of attack of {} where reported (NaN without "
+            f"air or below {MIN_AIR_SPEED:g} m/s air speed)",
+        ),
+        ("angle_of_attack", "rad", "angle of attack of {} through the air, at every sample"),
+        ("tip_deflection", "m", "tip deflection of {}"),
+    ):
+        if name.startswith(prefix) and name[len(prefix) :].isdigit():
+            return units, what.format(section_label(int(name[len(prefix) :]), n_sections))
+    if name in DERIVED_META:
+        return DERIVED_META[name]
+    joint, _, quantity = name.partition("_")  # joint{k}_angle, _rate, _moment
+    k = int(joint[5:])
+    units, long_name = _JOINT_META[quantity]
+    return units, long_name.format(k=k, aft=k, fwd=k + 1)
+
+
+#: ``(units, long_name)`` of each history of :meth:`Trajectory.derived` that is not per
+#: section (the per-section ones: :func:`derived_meta`).
 DERIVED_META: dict[str, tuple[str, str]] = {
     "joint_angle": ("rad", "joint angle theta2 - theta1"),
     "joint_rate": ("rad/s", "joint angle rate"),
@@ -440,35 +519,29 @@ DERIVED_META: dict[str, tuple[str, str]] = {
     "speed": ("m/s", "ground speed of the joint"),
     "altitude": ("m", "altitude of the joint"),
     "flight_path_angle": ("rad", "flight-path angle of the joint's ground velocity"),
-    **{
-        f"angle_of_attack{j}": (
-            "rad",
-            f"angle of attack of {_SECTION[j]} through the air, at every sample",
-        )
-        for j in (1, 2)
-    },
-    **{f"tip_deflection{j}": ("m", f"tip deflection of {_SECTION[j]}") for j in (1, 2)},
     "air_speed": ("m/s", "speed of the joint through the air (ground velocity less the wind)"),
     "mach": ("1", "Mach number: air speed over the speed of sound at the joint's altitude"),
     "dynamic_pressure": ("Pa", "dynamic pressure 0.5 rho V^2 of the air speed (0 without air)"),
-    **{
-        f"aero_angle_of_attack{j}": (
-            "rad",
-            f"angle of attack of {_SECTION[j]} where reported "
-            f"(NaN without air or below {MIN_AIR_SPEED:g} m/s air speed)",
-        )
-        for j in (1, 2)
-    },
+}
+
+#: joint k's histories in a chain of more than one joint
+_JOINT_META = {
+    "angle": ("rad", "angle of joint {k}: theta{fwd} less section {aft}'s tip tangent"),
+    "rate": ("rad/s", "rate of the angle of joint {k}"),
+    "moment": (
+        "N m",
+        "moment of joint {k}: its law plus damper (+M on section {aft}, -M on section {fwd})",
+    ),
 }
 
 
-def _state_meta(name: str) -> tuple[str, str]:
+def _state_meta(name: str, n_sections: int = 2) -> tuple[str, str]:
     """``(units, long_name)`` of a generalised coordinate."""
     if name == "X":
         return "m", "downrange position of the joint"
     if name == "Y":
         return "m", "altitude of the joint"
     if name.startswith("theta"):
-        return "rad", f"pitch angle of {_SECTION[int(name[5:])]}"
+        return "rad", f"pitch angle of {section_label(int(name[5:]), n_sections)}"
     j, i = name[3:].split("_")  # eta{j}_{i}
-    return "m", f"modal coordinate {i} of {_SECTION[int(j)]} (its tip deflection)"
+    return "m", f"modal coordinate {i} of {section_label(int(j), n_sections)} (its tip deflection)"

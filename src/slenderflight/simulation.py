@@ -37,7 +37,7 @@ from functools import partial
 
 import numpy as np
 
-from slenderflight.assembly import Model
+from slenderflight.assembly import Model, joint_direction
 from slenderflight.atmosphere import wind_of
 from slenderflight.case import CaseError
 from slenderflight.cost import warn_if_slow
@@ -45,7 +45,7 @@ from slenderflight.integrate import FIRST_BOUNDARY, GROUND, VALIDITY, flight, re
 from slenderflight.integrate.common import validity_margin
 from slenderflight.io import solver_with
 from slenderflight.joints import EXACT, boundaries
-from slenderflight.joints.registry import law_of_joint
+from slenderflight.kinematics import along, clamp_velocities
 from slenderflight.results import Event, Status, Trajectory
 
 #: steps of a segment kernel between two pauses
@@ -81,12 +81,17 @@ def limit_name(y: np.ndarray, model: Model, limits: np.ndarray) -> str:
     nd = lay.n_dof
     if not np.all(np.isfinite(y)):
         return "non-finite state"
-    ratios = {"joint angle": abs(y[3] - y[2] - p.joint_offsets[0]) / limits[0]}
-    v = y[nd : nd + 2] - [wind_of(p, y[1]), 0.0]  # through the air
-    for j in range(2):
+    ratios = {}
+    for k in range(p.n_joints):
+        name = "joint angle" if p.n_joints == 1 else f"angle of joint {k + 1}"
+        delta = float(joint_direction(p, k) @ y[:nd]) - p.joint_offsets[k]
+        ratios[name] = abs(delta) / limits[0]
+    velocities = clamp_velocities(p, lay, y[None, :])
+    for j in range(p.n_sections):
         th = y[2 + j]
         e = np.array([math.cos(th), math.sin(th)])
         n = np.array([-math.sin(th), math.cos(th)])
+        v = np.array([velocities[j][0][0] - wind_of(p, y[1]), velocities[j][1][0]])
         if v @ v > 1.0:  # as in validity_margin: no angle of attack below 1 m/s
             alpha = abs(math.atan2(-(v @ n), v @ e))
             ratios[f"angle of attack of section {j + 1}"] = alpha / limits[1]
@@ -155,22 +160,28 @@ def simulate(
     )
     if backend == "compiled" and rhs_function is not None:
         raise ValueError("rhs_function needs backend='scipy'")
-    if model.arrays.n_joints != 1:
-        raise ValueError(
-            "simulate flies two sections and one joint: a chain's flight needs its outputs "
-            "per joint (docs/design/chains.md, steps 4-5)"
+    p = model.arrays
+    if backend == "scipy" and p.n_joints != 1:
+        raise CaseError(
+            "solver.backend: the SciPy reference flies one joint; a chain needs "
+            'backend = "compiled"'
         )
-    law = law_of_joint(model.case.joint)
-    if backend == "scipy" and not law.scipy_ok:
+    if backend == "scipy" and not model.law(0).scipy_ok:
         raise CaseError(
             f"solver.backend: the SciPy reference flies the piecewise-linear joint laws; "
-            f'joint.law = "{law.name}" needs backend = "compiled"'
+            f'joint.law = "{model.law(0).name}" needs backend = "compiled"'
         )
-    p = model.arrays
+    if y0 is None and p.n_sections != 2:
+        raise ValueError(
+            f"a chain of {p.n_sections} sections starts from the state y0 given to simulate: "
+            "the case's initial conditions are of two sections"
+        )
     y = initial_state(model) if y0 is None else np.array(y0, dtype=float)
-    region0, memory0 = _initial_joint(y, model)
+    if y.shape != (model.layout.n_state,):
+        raise ValueError(f"y0 must have {model.layout.n_state} entries, got shape {y.shape}")
+    regions0, memories0 = _initial_joints(y, model)
     # from the model and the state the flight starts from, before any step
-    slow = warn_if_slow(model, opts, y, region0, memory0)
+    slow = warn_if_slow(model, opts, y, regions0, memories0)
     grid = sample_grid(t_max, rate)
     # every grid sample of the flight, written in place (row k holds the state at grid[k])
     rows = np.empty((grid.size, y.size))
@@ -183,14 +194,14 @@ def simulate(
         rows=rows,
         t=0.0,
         y=y,
-        region=region0,
-        memory=memory0,
+        regions=regions0,
+        memories=memories0,
         thrust_on=1.0 if model.burn_time > 0.0 else 0.0,
         start=_time.perf_counter(),
         progress=progress,
         slow=slow,
     )
-    run.law_changes.append((0.0, region0, memory0))
+    run.law_changes.append((0.0, regions0.copy(), memories0.copy()))
     if validity_margin(y, p, limits) <= 0.0:
         what = limit_name(y, model, limits)
         run.events.append(Event(0.0, "limit", what))
@@ -213,29 +224,18 @@ def simulate(
                 _fly_segments(run, segment, interrupted)
 
     # the grid rows written, then the off-grid rows; a part of the buffer is copied once
-    nd = model.layout.n_dof
     t_all = np.concatenate([grid[: run.k_done], *run.times])
     y_all = np.concatenate([rows[: run.k_done], *run.states])
     del rows, run.rows
     t_all, unique = np.unique(t_all, return_index=True)
     y_all = y_all[unique]
-    memory = None
-    if law.stateful:  # the region is not a function of the state: held between events
-        times = np.array([c[0] for c in run.law_changes])
-        at = np.searchsorted(times, t_all, side="right") - 1
-        regions = np.array([c[1] for c in run.law_changes], dtype=np.int64)[at]
-        memory = np.array([c[2] for c in run.law_changes])[at]
-        delta = y_all[:, 3] - y_all[:, 2] - p.joint_offsets[0]
-        memory = law.memory_along(regions, memory, delta, p.joint_parameters[0])
-    else:
-        delta, rate = _deflection_and_rate(y_all, nd, p)
-        regions = law.regions_of(delta, rate, p.joint_tables[0], p.joint_parameters[0])
+    regions, memories = _joint_histories(model, run.law_changes, t_all, y_all)
     return Trajectory(
         model=model,
         t=t_all,
         y=y_all,
-        region=regions,
-        joint_memory=memory,
+        regions=regions,
+        memories=memories,
         events=tuple(sorted(run.events, key=lambda e: e.t)),
         status=run.status,
         message=run.message,
@@ -262,8 +262,8 @@ class _Run:
     rows: np.ndarray
     t: float
     y: np.ndarray
-    region: int
-    memory: float
+    regions: np.ndarray  # (n_joints,) int64: every joint's region now
+    memories: np.ndarray  # (n_joints,): every joint law's memory now
     thrust_on: float
     start: float
     progress: Callable[[float], None] | None = None
@@ -278,7 +278,7 @@ class _Run:
     times: list = _field(default_factory=list)  # off-grid rows: apogees, events, end states
     states: list = _field(default_factory=list)
     events: list = _field(default_factory=list)
-    #: the joint law's (time, region, memory) from the start and at each of its changes
+    #: the joint laws' (time, regions, memories) from the start and at each change
     law_changes: list = _field(default_factory=list)
     status: Status | None = None
     message: str = ""
@@ -346,8 +346,8 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
     capacity = 256
     ev = _event_arrays(capacity, n, n_j)
     method = {"Radau": flight.RADAU, "DOP853": flight.DOP853}.get(opts.method, flight.AUTO)
-    region_before = run.region  # the region the next recorded contact leaves
-    name = law_of_joint(model.case.joint).region_name
+    region_before = run.regions.copy()  # the regions the next recorded contact leaves
+    names = [model.law(k).region_name for k in range(n_j)]
     n_seen = 0
     while not run.budget_spent(interrupted):
         (
@@ -355,8 +355,8 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             t,
             y,
             thrust_on,
-            region,
-            memory,
+            regions,
+            memories,
             n_switches,
             first_step,
             k_done,
@@ -370,8 +370,8 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             run.t,
             run.y,
             run.thrust_on,
-            np.array([run.region], dtype=np.int64),
-            np.array([run.memory]),
+            run.regions.copy(),
+            run.memories.copy(),
             run.n_switches,
             run.first_step,
             opts.max_time,
@@ -391,9 +391,9 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
         )
         run.mode = int(mode)
         run.implicit_segments += int(n_implicit)
-        run.t, run.y, run.thrust_on, run.region = float(t), y, float(thrust_on), int(region[0])
-        run.memory = float(memory[0])
-        ev_t, ev_kind, _, ev_region, ev_y, ev_memory = ev
+        run.t, run.y, run.thrust_on = float(t), y, float(thrust_on)
+        run.regions, run.memories = np.array(regions, np.int64), np.array(memories, float)
+        ev_t, ev_kind, ev_joint, ev_region, ev_y, ev_memory = ev
         run.n_switches, run.first_step, run.k_done = int(n_switches), float(first_step), int(k_done)
         run.n_rhs += int(n_rhs)
         for i in range(n_seen, n_ev):
@@ -402,15 +402,18 @@ def _fly_compiled(run: _Run, interrupted: Callable[[], bool]) -> None:
             if kind == flight.EV_APOGEE:
                 run.events.append(Event(te, "apogee"))
             elif kind == flight.EV_CONTACT:
-                entered = int(ev_region[i, 0])
-                detail = f"{name(region_before)} -> {name(entered)}"
-                run.events.append(Event(te, "contact", detail, entered))
-                run.law_changes.append((te, entered, float(ev_memory[i, 0])))
-                region_before = entered
+                k = int(ev_joint[i])
+                entered = int(ev_region[i, k])
+                detail = f"{names[k](int(region_before[k]))} -> {names[k](entered)}"
+                if n_j > 1:
+                    detail = f"joint {k + 1}: {detail}"
+                run.events.append(Event(te, "contact", detail, entered, k))
+                run.law_changes.append((te, ev_region[i].copy(), ev_memory[i].copy()))
+                region_before[k] = entered
             elif kind == flight.EV_BURNOUT:
                 run.events.append(Event(te, "burnout"))
-                region_before = int(ev_region[i, 0])
-                run.law_changes.append((te, region_before, float(ev_memory[i, 0])))
+                region_before = ev_region[i].copy()
+                run.law_changes.append((te, ev_region[i].copy(), ev_memory[i].copy()))
             elif kind == flight.EV_IMPACT:
                 run.events.append(Event(te, "impact"))
         n_seen = n_ev
@@ -457,7 +460,8 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
     burn, t_max = model.burn_time, opts.max_time
     while not run.budget_spent(interrupted):
         t_bound = burn if (run.thrust_on and burn < t_max) else t_max
-        watch = boundaries(run.region, model.arrays.joint_tables[0])
+        region = int(run.regions[0])  # the SciPy reference flies one joint
+        watch = boundaries(region, model.arrays.joint_tables[0])
         try:
             seg = segment(
                 model,
@@ -472,7 +476,7 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
                 limits=run.limits,
                 watch=watch,
                 out=run.rows,
-                region=run.region,
+                region=region,
             )
         except KeyboardInterrupt:  # the segment is lost whole
             run.keep(run.t, run.y)
@@ -507,10 +511,11 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
             return
         if seg.event >= FIRST_BOUNDARY:
             new_region = watch[seg.event - FIRST_BOUNDARY][2]
-            name = law_of_joint(model.case.joint).region_name
-            detail = f"{name(run.region)} -> {name(new_region)}"
+            name = model.law(0).region_name
+            detail = f"{name(region)} -> {name(new_region)}"
             run.events.append(Event(run.t, "contact", detail, new_region))
-            run.region = new_region
+            run.regions = np.array([new_region], np.int64)
+            run.law_changes.append((run.t, run.regions.copy(), run.memories.copy()))
             run.first_step = flight.restart_step(t_bound - run.t)
             run.n_switches += 1
             if run.n_switches > opts.max_switches:
@@ -522,7 +527,8 @@ def _fly_segments(run: _Run, segment: Callable, interrupted: Callable[[], bool])
             run.thrust_on = 0.0
             run.events.append(Event(run.t, "burnout"))
             run.keep(run.t, run.y)
-            run.region = _region(run.y, model.layout.n_dof, model.arrays)
+            run.regions = np.array([_region(run.y, model.arrays)], np.int64)
+            run.law_changes.append((run.t, run.regions.copy(), run.memories.copy()))
             run.first_step = flight.restart_step(t_max - run.t)
             continue
         run.keep(run.t, run.y)  # the end state, also when max_time is off the grid
@@ -567,20 +573,43 @@ def interrupt_flag():
             signal.signal(signal.SIGINT, previous)
 
 
-def _deflection_and_rate(y: np.ndarray, nd: int, p):
-    """Joint deflection from its neutral angle and its rate, of one state or of rows."""
-    return y[..., 3] - y[..., 2] - p.joint_offsets[0], y[..., nd + 3] - y[..., nd + 2]
+def _joint_histories(model: Model, law_changes: list, t: np.ndarray, y: np.ndarray):
+    """Every joint's region and memory at the samples ``(t, y)``, ``(n, J)`` each (the
+    memories None when no joint's law keeps one). A law whose region follows from the state
+    takes it from each sample's deflection and rate; a stateful law's region is held between
+    its changes (``law_changes``: the time, every joint's region and memory from the start
+    and at each change), its memory continued along the deflection between them."""
+    p, nd = model.arrays, model.layout.n_dof
+    n_j = p.n_joints
+    regions = np.empty((t.size, n_j), np.int64)
+    memories = np.zeros((t.size, n_j))
+    any_memory = False
+    times = np.array([c[0] for c in law_changes])
+    at = np.searchsorted(times, t, side="right") - 1
+    for k in range(n_j):
+        law = model.law(k)
+        delta = along(y[:, :nd], joint_direction(p, k)) - p.joint_offsets[k]
+        if law.stateful:  # the region is not a function of the state: held between events
+            held = np.array([c[1][k] for c in law_changes], dtype=np.int64)[at]
+            memory = np.array([c[2][k] for c in law_changes])[at]
+            regions[:, k] = held
+            memories[:, k] = law.memory_along(held, memory, delta, p.joint_parameters[k])
+            any_memory = True
+        else:
+            rate = along(y[:, nd : 2 * nd], joint_direction(p, k))
+            regions[:, k] = law.regions_of(delta, rate, p.joint_tables[k], p.joint_parameters[k])
+    return regions, memories if any_memory else None
 
 
-def _region(y: np.ndarray, nd: int, p) -> int:
+def _region(y: np.ndarray, p) -> int:
     """The law's region of a state from the state alone (burn-out with the SciPy
     reference, whose laws keep nothing through a restart)."""
     return int(flight.joint_region(y, p, EXACT))
 
 
-def _initial_joint(y: np.ndarray, model: Model) -> tuple[int, float]:
-    """The joint law's region and memory at the start (its ``initial``, from the region of
-    the state and the moment that would hold the joint there)."""
+def _initial_joints(y: np.ndarray, model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """Every joint law's region and memory at the start (its ``initial``, from the region
+    of the state and the moment that would hold the joint there)."""
     thrust_on = 1.0 if model.burn_time > 0.0 else 0.0
     regions, memories = flight.initial_region(np.asarray(y, dtype=float), model.arrays, thrust_on)
-    return int(regions[0]), float(memories[0])
+    return np.array(regions, np.int64), np.array(memories, float)

@@ -39,9 +39,9 @@ def trajectory() -> Trajectory:
         y[:, i] = 0.01 * np.sin((i + 1) * t)
     y[:, 1] += 100.0  # altitude
     y[:, nd] += 300.0  # downrange speed
-    region = np.where(np.sin(t) > 0.5, 1, 0)
+    regions = np.where(np.sin(t) > 0.5, 1, 0)[:, None]
     traj = Trajectory(
-        model=model, t=t, y=y, region=region, events=(), status=Status.MAX_TIME, message="m"
+        model=model, t=t, y=y, regions=regions, events=(), status=Status.MAX_TIME, message="m"
     )
     traj.derived()  # the kernels compiled and xarray imported outside the measurements
     traj.netcdf_bytes()
