@@ -60,6 +60,14 @@ def _work(flown, power) -> float:
     return work
 
 
+def _assert_lost_is_work(energy, flown, power) -> None:
+    """The energy lost over the flight is the work of ``power`` (:func:`_work`), to 1e-6."""
+    work = _work(flown, power)
+    lost = energy[0] - energy[-1]
+    assert lost > 0.0
+    assert abs(lost - work) < 1e-6 * lost, (lost, work)
+
+
 JOINTS = [
     {"stiffness": 6.0e5, "freeplay_total_deg": 2.0},
     {"stiffness": 4.0e5, "freeplay_total_deg": 1.5, "offset_deg": 0.3},
@@ -98,10 +106,7 @@ def test_damped_joints_lose_their_dampers_work():
             out = out + 40.0 * rates[piece, 1] ** 2
         return out
 
-    work = _work(flown, power)
-    lost = energy[0] - energy[-1]
-    assert lost > 0.0
-    assert abs(lost - work) < 1e-6 * lost, (lost, work)
+    _assert_lost_is_work(energy, flown, power)
 
 
 FRICTION_1 = {"law": "friction", "friction_moment": 40.0, "static_friction_moment": 60.0}
@@ -144,7 +149,4 @@ def test_friction_loses_its_work(second, seen):
             out = out + 40.0 * rates[piece, 1] ** 2
         return out
 
-    work = _work(flown, power)
-    lost = energy[0] - energy[-1]
-    assert lost > 0.0
-    assert abs(lost - work) < 1e-6 * lost, (lost, work)
+    _assert_lost_is_work(energy, flown, power)
