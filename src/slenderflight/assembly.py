@@ -41,6 +41,8 @@ from slenderflight.atmosphere import density_table, sound_speed_table
 from slenderflight.case import Case, CaseError, Propellant, Section
 from slenderflight.joints import registry
 from slenderflight.joints.interface import JointLaw
+from slenderflight.joints.law import N_SLIDER
+from slenderflight.joints.piecewise import linear_table
 from slenderflight.modes import SectionModes, section_modes, tip_loaded_modes
 from slenderflight.propulsion import running_impulse
 from slenderflight.quadrature import composite_gauss, quadrature_grid
@@ -491,10 +493,10 @@ def assemble_chain(
         strips=np.stack([strip_array(0), strip_array(1)]),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
-        # the joints' laws are packed below (a restitution needs the vehicle's inertia)
-        joint_kinds=np.full(n_sec - 1, registry.LINEAR, dtype=np.int64),
-        joint_tables=np.zeros((n_sec - 1, 1, 1)),
-        joint_parameters=np.zeros((n_sec - 1, 1)),
+        # the joints' laws are packed below (a restitution needs the vehicle's inertia, from
+        # a mass matrix evaluated with these: slack linear springs, whole tables, since a
+        # compiled law reads its table's rows unchecked)
+        **pack_joints([(registry.LINEAR, linear_table(0.0), np.zeros(N_SLIDER))] * (n_sec - 1)),
         joint_offsets=np.array([j.offset_rad for j in joints], dtype=float),
         joint_dampings=np.array([j.viscous_damping for j in joints], dtype=float),
         thrust_table=np.stack(

@@ -59,6 +59,7 @@ N_ROWS = 8
 #: entries of the slider array: friction's kinetic and static moments, the hysteretic
 #: element's stiffness and yield moment
 KINETIC, STATIC, HYSTERESIS_STIFFNESS, YIELD = range(4)
+N_SLIDER = 4
 #: a region code is ``spring + MODE_STRIDE * mode`` (|spring| < MODE_STRIDE / 2)
 MODE_STRIDE = 64
 #: kinds of watched event: a deflection level, a rate level, the stuck joint's break-away

@@ -13,6 +13,7 @@ from pydantic import Field
 
 from slenderflight.joints.fields import JointFields
 from slenderflight.joints.interface import JointLaw
+from slenderflight.joints.law import N_SLIDER
 from slenderflight.joints.piecewise import PiecewiseLinear
 
 
@@ -82,7 +83,7 @@ def initial(delta, rate, hold, table, params, spring):
 
 
 def pack(joint, inertia) -> tuple[np.ndarray, np.ndarray]:
-    return PiecewiseLinear((), (0.0,)).table(), np.zeros(4)
+    return PiecewiseLinear((), (0.0,)).table(), np.zeros(N_SLIDER)
 
 
 LAW = JointLaw(
