@@ -138,6 +138,11 @@ def joint_state(model: Model, joint_stiffness, joint_region) -> tuple[float, flo
 
 
 def _refuse_rigid(model: Model) -> None:
+    if len(model.joints) != 1:
+        raise CaseError(
+            f"joints: the eigen-analysis is of a vehicle with one joint; this one has "
+            f"{len(model.joints)} (a chain's linearisation per joint state is not built yet)"
+        )
     if model.law(0).name == "rigid":
         raise CaseError(
             "joint.rigid: the eigen-analysis is of the jointed vehicle (its joint spring "

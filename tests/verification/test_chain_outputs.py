@@ -181,3 +181,15 @@ def test_a_chain_needs_its_initial_state_and_the_compiled_backend():
         simulate(model, y0=y0, backend="scipy", max_time=0.01)
     with pytest.raises(ValueError, match=f"{y0.size} entries"):
         simulate(model, y0=y0[:-1], max_time=0.01)
+
+
+def test_the_eigen_analysis_refuses_a_chain():
+    """``linearize`` and ``structural_modes`` are of one joint (a chain's joint arrays are
+    not replaced by one linear spring: they would be read past their end)."""
+    from slenderflight.case import CaseError
+    from slenderflight.linearize import linearize, structural_modes
+
+    model = _chain(0)
+    for call in (lambda: linearize(model, 100.0), lambda: structural_modes(model)):
+        with pytest.raises(CaseError, match="joints: the eigen-analysis is of a vehicle with one"):
+            call()
