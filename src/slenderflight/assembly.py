@@ -493,10 +493,9 @@ def assemble_chain(
         strips=np.stack([strip_array(0), strip_array(1)]),
         strip_phi=strip_array(2),
         aero_on=1.0 if aero.enabled else 0.0,
-        # the joints' laws are packed below (a restitution needs the vehicle's inertia, from
-        # a mass matrix evaluated with these: slack linear springs, whole tables, since a
-        # compiled law reads its table's rows unchecked)
-        **pack_joints([(registry.LINEAR, linear_table(0.0), np.zeros(N_SLIDER))] * (n_sec - 1)),
+        # the joints' laws are packed below: a restitution needs the vehicle's inertia,
+        # from a mass matrix evaluated with these
+        **slack_joints(n_sec - 1),
         joint_offsets=np.array([j.offset_rad for j in joints], dtype=float),
         joint_dampings=np.array([j.viscous_damping for j in joints], dtype=float),
         thrust_table=np.stack(
@@ -543,6 +542,12 @@ def pack_joints(packed: list[tuple[int, np.ndarray, np.ndarray]]) -> dict[str, n
         params[k, : values.size] = values
     kinds = np.array([kind for kind, _, _ in packed], dtype=np.int64)
     return {"joint_kinds": kinds, "joint_tables": tables, "joint_parameters": params}
+
+
+def slack_joints(n_joints: int) -> dict[str, np.ndarray]:
+    """The joint arrays of ``n_joints`` slack linear springs (no moment): whole law tables
+    and slider arrays, as a compiled law reads its rows without checking the shape."""
+    return pack_joints([(registry.LINEAR, linear_table(0.0), np.zeros(N_SLIDER))] * n_joints)
 
 
 def joint_direction(arrays: ModelArrays, k: int) -> np.ndarray:

@@ -129,3 +129,33 @@ def test_the_slack_linearisation_has_no_contact_dashpot():
         assert np.array_equal(*slack)
         contact = [linearize(m, speed).matrix for m in (plain, damped)]
         assert not np.allclose(*contact)
+
+
+@pytest.mark.parametrize("n_joints", [1, 3])
+def test_the_inertia_is_taken_with_whole_slack_springs(n_joints):
+    """The joints' arrays while the assembly computes a restitution's inertia (the mass
+    matrix reads them) are slack linear springs with whole tables: the compiled table law
+    reads ``N_ROWS`` rows and ``N_SLIDER`` slider entries without checking the shape (a
+    one-entry placeholder was read past its end, a crash in CI's study threads; with
+    ``NUMBA_BOUNDSCHECK=1`` an IndexError). Reference: the law's own table layout
+    (``joints/law.py``) and a zero moment for a zero stiffness."""
+    from slenderflight.assembly import slack_joints
+    from slenderflight.joints import registry
+    from slenderflight.joints.law import EXACT, N_ROWS, N_SLIDER
+
+    arrays = slack_joints(n_joints)
+    assert arrays["joint_tables"].shape[:2] == (n_joints, N_ROWS)
+    assert arrays["joint_parameters"].shape == (n_joints, N_SLIDER)
+    for k in range(n_joints):
+        for delta in (-0.3, 0.0, 0.2):
+            for region in (EXACT, 0):  # the deflection's own region; the only one
+                moment = registry.law_moment(
+                    int(arrays["joint_kinds"][k]),
+                    delta,
+                    0.5,
+                    arrays["joint_tables"][k],
+                    arrays["joint_parameters"][k],
+                    region,
+                    0.0,
+                )
+                assert np.all(np.asarray(moment) == 0.0)
