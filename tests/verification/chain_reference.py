@@ -443,3 +443,48 @@ def chain_equations(
     (``len(sections) - 1``), gravity ``g`` [m/s^2] along -Y and a follower thrust ``thrust``
     [N] at the tail."""
     return ChainEquations(sections, joints, gravity, thrust)
+
+
+# ---------------------------------------------------------------------------------------
+# the fixed-step reference integration of these equations, with its own switching
+# ---------------------------------------------------------------------------------------
+def rk4_step(ref: ChainEquations, y: np.ndarray, dt: float) -> np.ndarray:
+    """One classical RK4 step of ``ref``'s first-order equations."""
+    k1 = ref.rhs(y)
+    k2 = ref.rhs(y + 0.5 * dt * k1)
+    k3 = ref.rhs(y + 0.5 * dt * k2)
+    k4 = ref.rhs(y + dt * k3)
+    return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def stop_gaps(ref: ChainEquations, y: np.ndarray) -> np.ndarray:
+    """``|delta_k| - half_width_k`` of every joint at state ``y``: negative in the dead
+    band, positive on a stop."""
+    half = np.array([j.half_width for j in ref.joints])
+    return np.abs(ref.joint_deflections(y[: ref.n_dof])) - half
+
+
+def kink_fraction(
+    ref: ChainEquations, y: np.ndarray, h: float, k: int, g0: float, g1: float, xtol: float
+) -> float:
+    """The fraction of the RK4 step ``h`` from ``y`` at which joint ``k``'s stop gap
+    (:func:`stop_gaps`, ``g0`` at its start and ``g1`` at its end, of opposite signs) is 0:
+    the Illinois method (regula falsi that halves a stale end's value, each trial kept 1 %
+    of the bracket from its ends) on the gap after an RK4 step of that fraction; the
+    bracket's far end once it is narrower than ``xtol`` (at most 200 trials)."""
+    a, b, ga, gb, last = 0.0, 1.0, g0, g1, 0
+    for _ in range(200):
+        if b - a <= xtol:
+            break
+        c = (a * gb - b * ga) / (gb - ga)
+        c = min(max(c, a + 0.01 * (b - a)), b - 0.01 * (b - a))
+        gc = stop_gaps(ref, rk4_step(ref, y, c * h))[k]
+        if np.sign(gc) == np.sign(ga):
+            a, ga = c, gc
+            gb *= 0.5 if last == -1 else 1.0
+            last = -1
+        else:
+            b, gb = c, gc
+            ga *= 0.5 if last == 1 else 1.0
+            last = 1
+    return b

@@ -17,7 +17,15 @@ import functools
 
 import numpy as np
 import pytest
-from chain_reference import ChainJoint, ChainSection, chain_equations, uniform_cantilever_modes
+from chain_reference import (
+    ChainJoint,
+    ChainSection,
+    chain_equations,
+    kink_fraction,
+    rk4_step,
+    stop_gaps,
+    uniform_cantilever_modes,
+)
 
 import slenderflight as sf
 from slenderflight.dynamics import mass_matrix_and_forces
@@ -157,51 +165,22 @@ RIGID3 = [
 FREEPLAY3 = [ChainJoint(200.0, 0.02, 0.01), ChainJoint(300.0, 0.015, -0.005)]
 
 
-def rk4_step(ref, y, dt):
-    k1 = ref.rhs(y)
-    k2 = ref.rhs(y + 0.5 * dt * k1)
-    k3 = ref.rhs(y + 0.5 * dt * k2)
-    k4 = ref.rhs(y + dt * k3)
-    return y + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def rk4(ref, y, dt, steps):
     """Fixed-step RK4 whose steps are split where a joint reaches or leaves a stop (located
     by the Illinois method to 1e-12 of a step), so that no step straddles a kink of the
     joint law and the method keeps its fourth order."""
-    half = np.array([j.half_width for j in ref.joints])
-    n = ref.n_dof
-
-    def gap(z):
-        return np.abs(ref.joint_deflections(z[:n])) - half
-
     out = [y]
     for _ in range(steps):
         left = dt
         while left > 0.0:
             new = rk4_step(ref, y, left)
-            g0, g1 = gap(y), gap(new)
+            g0, g1 = stop_gaps(ref, y), stop_gaps(ref, new)
             crossed = np.nonzero(np.sign(g0) != np.sign(g1))[0]
             if crossed.size == 0:
                 y, left = new, 0.0
                 continue
             k = crossed[0] if crossed.size == 1 else crossed[np.argmin(g0[crossed])]
-            a, b, ga, gb = 0.0, 1.0, g0[k], g1[k]
-            last = 0
-            for _ in range(200):
-                if b - a <= 1e-12:
-                    break  # Illinois: regula falsi that halves a stale end's value
-                c = (a * gb - b * ga) / (gb - ga)
-                c = min(max(c, a + 0.01 * (b - a)), b - 0.01 * (b - a))
-                gc = gap(rk4_step(ref, y, c * left))[k]
-                if np.sign(gc) == np.sign(ga):
-                    a, ga = c, gc
-                    gb *= 0.5 if last == -1 else 1.0
-                    last = -1
-                else:
-                    b, gb = c, gc
-                    ga *= 0.5 if last == 1 else 1.0
-                    last = 1
+            b = kink_fraction(ref, y, left, k, g0[k], g1[k], 1e-12)
             y, left = rk4_step(ref, y, b * left), (1.0 - b) * left  # just past the kink
         out.append(y)
     return np.array(out)

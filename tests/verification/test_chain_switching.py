@@ -20,7 +20,14 @@ import math
 import numpy as np
 import pytest
 from chain_flight import fly_chain, uniform_sections, vacuum_case
-from chain_reference import ChainJoint, ChainSection, chain_equations
+from chain_reference import (
+    ChainJoint,
+    ChainSection,
+    chain_equations,
+    kink_fraction,
+    rk4_step,
+    stop_gaps,
+)
 
 from slenderflight.assembly import assemble_chain
 from slenderflight.integrate import dop853
@@ -66,24 +73,13 @@ def _start(ref, first: int):
 
 def _reference(ref, y):
     """RK4 with its steps split at the joints' kinks: the switch times and joints."""
-    half = np.array([j.half_width for j in ref.joints])
     n = ref.n_dof
-
-    def step(z, dt):
-        k1 = ref.rhs(z)
-        k2 = ref.rhs(z + 0.5 * dt * k1)
-        k3 = ref.rhs(z + 0.5 * dt * k2)
-        k4 = ref.rhs(z + dt * k3)
-        return z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-    def gap(z):
-        return np.abs(ref.joint_deflections(z[:n])) - half
 
     t, switches = 0.0, []
     while t < T_END - 1e-15:
         dt = min(DT, T_END - t)
-        new = step(y, dt)
-        g0, g1 = gap(y), gap(new)
+        new = rk4_step(ref, y, dt)
+        g0, g1 = stop_gaps(ref, y), stop_gaps(ref, new)
         crossed = np.nonzero(((g0 < 0) & (g1 >= 0)) | ((g0 > 0) & (g1 <= 0)))[0]
         if crossed.size == 0:
             y, t = new, t + dt
@@ -91,23 +87,11 @@ def _reference(ref, y):
         # the first crossing in the step (each crossing's fraction by Illinois)
         best = None
         for k in crossed:
-            a, b, ga, gb, last = 0.0, 1.0, g0[k], g1[k], 0
-            while (b - a) * dt > 1e-13:
-                c = (a * gb - b * ga) / (gb - ga)
-                c = min(max(c, a + 0.01 * (b - a)), b - 0.01 * (b - a))
-                gc = gap(step(y, c * dt))[k]
-                if np.sign(gc) == np.sign(ga):
-                    a, ga = c, gc
-                    gb *= 0.5 if last == -1 else 1.0
-                    last = -1
-                else:
-                    b, gb = c, gc
-                    ga *= 0.5 if last == 1 else 1.0
-                    last = 1
+            b = kink_fraction(ref, y, dt, k, g0[k], g1[k], 1e-13 / dt)
             if best is None or b < best[0]:
                 best = (b, k)
         frac, k = best
-        y, t = step(y, frac * dt), t + frac * dt
+        y, t = rk4_step(ref, y, frac * dt), t + frac * dt
         delta = ref.joint_deflections(y[:n])[k]
         switches.append((t, int(k), int(np.sign(delta)) if g1[k] > 0 else 0))
     return switches, y
