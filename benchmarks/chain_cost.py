@@ -46,6 +46,7 @@ from numba import njit
 import slenderflight as sf
 from slenderflight.dynamics import rhs_into
 from slenderflight.paper_case import paper_case_dict
+from slenderflight.simulation import initial_state
 
 RTOL, RTOL_REF = 1e-9, 1e-11
 THRUST = {"force": 3000.0, "burn_time": 5.0}
@@ -120,8 +121,6 @@ def contact_state(model, y0: np.ndarray) -> np.ndarray:
 def two_section(args) -> dict:
     """The paper case's flight and right-hand side (any version)."""
     model = sf.assemble(sf.case_from_dict(paper_dict(args.n2_modes, args.span)))
-    from slenderflight.simulation import initial_state
-
     y0 = initial_state(model)
     y = contact_state(model, y0)
     us = rhs_cost(model, y, args.calls, args.repeats, 1)
@@ -284,7 +283,7 @@ def main() -> None:
             verdict = "within" if b <= 2.0 else "ABOVE"
             print(f"{n_modes} modes: us/rhs ~ n_state^{b:.2f} ({verdict} the bound 2)")
     if args.baseline is not None:
-        mine = two_section(argparse.Namespace(**{**vars(args), "n2_modes": args.n2_modes}))
+        mine = two_section(args)
         base = baseline(args.baseline.resolve(), args)
         print(f"N = 2, {args.n2_modes} modes, the paper case from its own initial state:")
         for name, r in (("this version", mine), (f"{args.baseline}", base)):
