@@ -19,6 +19,7 @@ from functools import lru_cache
 import numpy as np
 
 from slenderflight.assembly import Model, joint_direction
+from slenderflight.dynamics import at
 
 
 class SlowFlightWarning(UserWarning):
@@ -88,7 +89,11 @@ def stability_radius(lam: np.ndarray) -> np.ndarray:
 
 
 def stiff_spectrum(
-    model: Model, opts, y0=None, region: int | None = None, memory: float | None = None
+    model: Model,
+    opts,
+    y0=None,
+    region: int | np.ndarray | None = None,
+    memory: float | np.ndarray | None = None,
 ) -> dict:
     """The eigenvalues of the flight's Jacobian at its initial state, and how much the
     initial state excites each.
@@ -158,11 +163,6 @@ def _joint_state(regions, memories):
     return regions, memories
 
 
-def _region_of(spectrum: dict, k: int) -> int:
-    region = spectrum["region"]
-    return int(region) if np.ndim(region) == 0 else int(region[k])
-
-
 def _jacobian(y0, thrust_on, p, region, memory) -> tuple[np.ndarray, np.ndarray]:
     """``d rhs / d y`` by the complex step (Radau's own, exact to round-off), and ``rhs``
     itself (through the same complex entry of the right-hand side)."""
@@ -175,7 +175,11 @@ def _jacobian(y0, thrust_on, p, region, memory) -> tuple[np.ndarray, np.ndarray]
 
 
 def estimated_cost(
-    model: Model, opts, y0=None, region: int | None = None, memory: float | None = None
+    model: Model,
+    opts,
+    y0=None,
+    region: int | np.ndarray | None = None,
+    memory: float | np.ndarray | None = None,
 ) -> dict:
     """A lower bound of a flight's cost from what must be resolved, before flying it.
 
@@ -271,7 +275,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
     for k in range(p.n_joints):
         law = model.law(k)
         k_joints.append(
-            law.tangent(p.joint_tables[k], p.joint_parameters[k], _region_of(spectrum, k))[0]
+            law.tangent(p.joint_tables[k], p.joint_parameters[k], int(at(spectrum["region"], k)))[0]
         )
         shares[("joint", k)] = k_joints[k] * np.abs(joint_direction(p, k) @ q) ** 2 / kinetic
     for j in range(p.n_sections):
@@ -295,7 +299,7 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
             inertia = float(1.0 / (u @ np.linalg.solve(mass, u)))
         except np.linalg.LinAlgError:
             inertia = math.nan
-        source = law.stiffness_source(model.joints[k], _region_of(spectrum, k))
+        source = law.stiffness_source(model.joints[k], int(at(spectrum["region"], k)))
         if p.n_joints > 1:
             source = f"joint {k + 1}'s {source}"
         return "joint", (
@@ -318,7 +322,11 @@ def _source(model: Model, spectrum: dict, i: int) -> tuple[str, str]:
 
 
 def warn_if_slow(
-    model: Model, opts, y0=None, region: int | None = None, memory: float | None = None
+    model: Model,
+    opts,
+    y0=None,
+    region: int | np.ndarray | None = None,
+    memory: float | np.ndarray | None = None,
 ) -> str:
     """Warn (:class:`SlowFlightWarning`) before a flight estimated to take more than
     :data:`SLOW_FLIGHT_SECONDS`, naming what makes it slow and what to change (the state,

@@ -21,32 +21,24 @@ def along(rows: np.ndarray, c: np.ndarray) -> np.ndarray:
     return out
 
 
-def joint_prefixes(n_joints: int) -> list[str]:
-    """The name each joint's histories and summary keys start with: ``joint`` for the one
-    joint of two sections (the names of the two-section outputs), ``joint1 .. jointJ``
-    (tail to nose) for more."""
-    return ["joint"] if n_joints == 1 else [f"joint{k + 1}" for k in range(n_joints)]
-
-
 def clamp_velocities(p, layout: StateLayout, y: np.ndarray) -> list[tuple[np.ndarray, ...]]:
     """The ground velocity ``(vx, vy)`` of each section's clamp point at the samples ``y``
     (rows of states). Sections 1 and 2 are clamped at the reference point; section ``j >=
     3`` at the tip of section ``j - 1``, whose velocity is ``P_dot + theta_dot a + u_dot(L)
-    n`` with ``a = s L n - u(L) e`` (docs/model.md section 11)."""
-    nd = layout.n_dof
-    out = [(y[:, nd], y[:, nd + 1])]
-    for j in range(1, p.n_sections):
-        if j == 1:
-            out.append(out[0])
-            continue
+    n`` with ``a = s L n - u(L) e`` (docs/model.md section 11; the compiled
+    ``integrate.common.validity_margin`` takes the same velocities for its angles of
+    attack)."""
+    reference = (y[:, layout.rate(layout.X)], y[:, layout.rate(layout.Y)])
+    out = [reference] * min(p.n_sections, 2)
+    for j in range(2, p.n_sections):
         i = j - 1  # the inner section, whose tip carries section j
         vx, vy = out[i]
-        th, th_dot = y[:, 2 + i], y[:, nd + 2 + i]
+        th, th_dot = y[:, layout.theta(i)], y[:, layout.rate(layout.theta(i))]
         n = int(p.n_modes[i])
         eta = layout.eta(i)
         phi = p.tip_phi[i, :n]
         u = y[:, eta] @ phi
-        u_dot = y[:, nd + eta.start : nd + eta.stop] @ phi
+        u_dot = y[:, layout.rate(eta)] @ phi
         ex, ey, nx, ny = np.cos(th), np.sin(th), -np.sin(th), np.cos(th)
         arm = p.side[i] * p.length[i]
         ax, ay = arm * nx - u * ex, arm * ny - u * ey

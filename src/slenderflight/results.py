@@ -30,7 +30,7 @@ from slenderflight.integrate.hold import stuck_moment
 from slenderflight.io import case_to_toml
 from slenderflight.joints.law import EXACT
 from slenderflight.joints.registry import law_held, law_moment
-from slenderflight.kinematics import along, clamp_velocities, joint_prefixes
+from slenderflight.kinematics import along, clamp_velocities
 from slenderflight.output import OutputSet, package_version, write_netcdf
 
 if TYPE_CHECKING:  # xarray is imported when a result is exported, not to fly
@@ -202,13 +202,8 @@ class Trajectory:
         regions = np.ascontiguousarray(self.regions[:, k])
         for i in np.flatnonzero(_held(p, k, regions)):
             thrust_on = 1.0 if self.t[i] < burn else 0.0
-            if p.n_joints == 1:
-                out[i] = stuck_moment(self.t[i], self.y[i], thrust_on, p, int(regions[i]), 0.0)
-            else:
-                memory = np.zeros(p.n_joints) if self.memories is None else self.memories[i]
-                out[i] = stuck_moment(
-                    self.t[i], self.y[i], thrust_on, p, self.regions[i], memory, k
-                )
+            memory = np.zeros(p.n_joints) if self.memories is None else self.memories[i]
+            out[i] = stuck_moment(self.t[i], self.y[i], thrust_on, p, self.regions[i], memory, k)
         return out
 
     def summary(self) -> dict:
@@ -474,6 +469,13 @@ def _peak(t: np.ndarray, values: np.ndarray) -> tuple[float | None, float | None
         return None, None
     i = int(np.argmax(np.where(finite, values, -np.inf)))
     return float(values[i]), float(t[i])
+
+
+def joint_prefixes(n_joints: int) -> list[str]:
+    """The name each joint's histories and summary keys start with: ``joint`` for the one
+    joint of two sections (the names of the two-section outputs), ``joint1 .. jointJ``
+    (tail to nose) for more."""
+    return ["joint"] if n_joints == 1 else [f"joint{k + 1}" for k in range(n_joints)]
 
 
 def section_label(j: int, n_sections: int) -> str:
