@@ -521,7 +521,9 @@ def _burn_terms(y, p, f, rate):
     qd = y[nd:]
     vx = qd[0]
     vy = qd[1]
-    m_p = p.prop_scalars[0, 0] + p.prop_scalars[0, 1]
+    m_p = p.prop_scalars[0, 0]
+    if p.n_modes.size > 1:  # the grain of the sections at R (one of them, in the case)
+        m_p += p.prop_scalars[0, 1]
     f[0] += rate * m_p * vx
     f[1] += rate * m_p * vy
     e0 = 2 + p.n_modes.size

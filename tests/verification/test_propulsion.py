@@ -322,18 +322,66 @@ def test_momentum_of_vehicle_and_exhaust_is_conserved():
     model = sf.assemble(sf.case_from_dict(d))
     traj = sf.simulate(model, rtol=1e-11, atol=1e-12, sample_rate=20000.0)
     assert traj.n_switches >= 2  # the joint moved across its dead band
-    p, nd = model.arrays, model.layout.n_dof
-    mdot = 25.0 * 5000.0 / (5000.0 * 0.5)
+    drift, carried = _momentum_drift(traj, mdot=25.0 * 5000.0 / (5000.0 * 0.5), force=5000.0)
+    assert np.all(drift < 1e-8), drift
+    assert np.all(carried > 5e-4)  # the exhaust's share is not small
+
+
+def test_momentum_of_a_single_burning_section_is_conserved():
+    """As above for a chain of one rigid section (N = 1: the aft section alone with the
+    grain), pitching at 0.8 rad/s under a misaligned thrust: the momentum and angular
+    momentum of vehicle plus exhaust are constant (bound 1e-8). The variable-mass terms
+    take the grain's mass from its own section; a second section's entry, which one
+    section does not have, was read past the end of the array (the grain's first moment
+    in its place: a jet damping 2.7 times too large)."""
+    from slenderflight.assembly import assemble_chain
+
+    d = case_dict(
+        0,
+        gravity=0.0,
+        aerodynamics={"enabled": False},
+        thrust={
+            "force": 5000.0,
+            "burn_time": 0.5,
+            "misalignment_amplitude_deg": 1.0,
+            "misalignment_frequency": 40.0,
+        },
+        propellant={"mass": 25.0, **GRAIN},
+        solver={"max_time": 0.5},
+    )
+    case = sf.case_from_dict(d)
+    model = assemble_chain(case, (case.sections[0],), ())
+    lay = model.layout
+    y0 = np.zeros(lay.n_state)
+    y0[2] = math.radians(20.0)
+    y0[lay.rate(lay.X)], y0[lay.rate(lay.Y)] = 80.0 * math.cos(y0[2]), 80.0 * math.sin(y0[2])
+    y0[lay.rate(2)] = 0.8
+    traj = sf.simulate(model, y0=y0, rtol=1e-11, atol=1e-12, sample_rate=20000.0)
+    drift, carried = _momentum_drift(traj, mdot=25.0 * 5000.0 / (5000.0 * 0.5), force=5000.0)
+    assert np.all(drift < 1e-8), drift
+    assert np.all(carried > 5e-4)
+
+
+def _momentum_drift(traj, mdot: float, force: float) -> tuple[np.ndarray, np.ndarray]:
+    """The largest change of the momentum and angular momentum (about the origin) of
+    vehicle plus exhaust over the flight, and the exhaust's share at the end, each over
+    the quantity's scale. The vehicle's are ``M(q, t) q_dot`` plus the gas's (the ``X, Y``
+    rows; ``R x P`` plus the pitch rows); the exhaust leaves the tail at ``w = v_e - c t_e``
+    at the rate ``m_dot``, so it carries ``int m_dot w dt`` and ``int r_e x m_dot w dt``
+    (Simpson on the samples)."""
+    p, nd = traj.model.arrays, traj.model.layout.n_dof
+    n_sec = p.n_sections
     moment = np.empty((traj.t.size, 3))
     flux = np.empty((traj.t.size, 3))
     for i, (t, y) in enumerate(zip(traj.t, traj.y, strict=True)):
         mass, _ = mass_matrix_and_forces(t, y, 1.0, p)
         lower = np.tril(mass)
         mom = (lower + np.tril(mass, -1).T) @ y[nd:] + gas_momentum(y, p, nd, mdot)
-        moment[i] = mom[0], mom[1], y[0] * mom[1] - y[1] * mom[0] + mom[2] + mom[3]
+        pitch = mom[2] + mom[3] if n_sec == 2 else mom[2 : 2 + n_sec].sum()
+        moment[i] = mom[0], mom[1], y[0] * mom[1] - y[1] * mom[0] + pitch
         r, v, th3 = _tail(y, p, nd)
         th3 += p.misalignment_amplitude * math.sin(p.misalignment_frequency * t)
-        w = mdot * v - 5000.0 * np.array([math.cos(th3), math.sin(th3)])
+        w = mdot * v - force * np.array([math.cos(th3), math.sin(th3)])
         flux[i] = w[0], w[1], r[0] * w[1] - r[1] * w[0]
     keep = np.r_[True, np.diff(traj.t) > 0]  # events repeat a sample time
     t, moment, flux = traj.t[keep], moment[keep], flux[keep]
@@ -341,8 +389,7 @@ def test_momentum_of_vehicle_and_exhaust_is_conserved():
     total = moment + carried
     scale = np.abs(moment).max(axis=0) + np.abs(carried).max(axis=0)
     drift = np.abs(total - total[0]).max(axis=0) / scale
-    assert np.all(drift < 1e-8), drift
-    assert np.all(np.abs(carried[-1]) > 5e-4 * scale)  # the exhaust's share is not small
+    return drift, np.abs(carried[-1]) / scale
 
 
 @pytest.mark.parametrize("fraction", [1.0, 0.5, 0.1])
